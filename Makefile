@@ -1,0 +1,60 @@
+# The few targets people type. Every target installs what it needs first.
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+HOST ?= 127.0.0.1
+PORT ?= 8000
+export OPENBLAS_NUM_THREADS ?= 1
+export OMP_NUM_THREADS ?= 1
+export MKL_NUM_THREADS ?= 1
+
+.PHONY: install run test lint format pytest bench bench-planner bench-geo bench-service bench-experiment openapi clean
+
+install: $(VENV)/.installed
+
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[dev]'
+	touch $@
+
+run: install
+	$(VENV)/bin/ergosar serve --host $(HOST) --port $(PORT)
+
+test: install lint pytest
+
+pytest: install
+	$(PY) -m pytest
+
+lint: install
+	$(VENV)/bin/ruff check planner geo service tests benchmarks
+	$(VENV)/bin/ruff format --check planner geo service tests benchmarks
+	$(VENV)/bin/mypy
+
+format: install
+	$(VENV)/bin/ruff format planner geo service tests benchmarks
+	$(VENV)/bin/ruff check --fix planner geo service tests benchmarks
+
+bench: bench-planner bench-geo bench-service bench-experiment
+
+bench-planner: install
+	mkdir -p bench-results
+	$(PY) benchmarks/bench_planner.py --out bench-results/planner.md
+
+bench-geo: install
+	mkdir -p bench-results
+	$(PY) benchmarks/bench_geo.py --out bench-results/geo.md
+
+bench-service: install
+	mkdir -p bench-results
+	$(PY) benchmarks/bench_service.py --out bench-results/service.md
+
+bench-experiment: install
+	mkdir -p bench-results
+	$(PY) benchmarks/bench_experiment.py --out bench-results/experiment
+
+openapi: install
+	$(PY) -m service.openapi_export openapi/openapi.json
+
+clean:
+	rm -rf $(VENV) bench-results .pytest_cache .ruff_cache .mypy_cache

@@ -1,0 +1,228 @@
+"""The planning-problem file: a domain-level problem, validated with pydantic.
+
+All lengths are domain units (metres when the problem comes from ``geo``), times are seconds, speeds are
+domain units per second and curvatures 1 / domain unit. The domain is the rectangle
+``[0, width] x [0, height]``: x grows to the right (east), y grows up (north).
+
+This module only validates and documents the file; :func:`planner.problem.build_problem` turns a
+:class:`ProblemSpec` into the arrays the optimiser works on.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+METHODS: tuple[str, ...] = ("fixed", "single_random", "multi_random", "single_optimized", "multi_optimized")
+"""The start-location methods, by their public names."""
+
+Method = Literal["fixed", "single_random", "multi_random", "single_optimized", "multi_optimized"]
+Point2 = Annotated[list[float], Field(min_length=2, max_length=2, description="[x, y] in domain units")]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class Domain(_Model):
+    """The rectangle ``[0, width] x [0, height]`` (domain units)."""
+
+    width: float = Field(gt=0, description="extent along x (domain units, e.g. metres)")
+    height: float = Field(gt=0, description="extent along y (domain units, e.g. metres)")
+
+
+class GaussianMixture(_Model):
+    """A Gaussian mixture target, evaluated on a cell-centred grid and normalised to sum 1."""
+
+    weights: list[float] = Field(min_length=1)
+    means: list[Point2]
+    covariances: list[Annotated[list[Point2], Field(min_length=2, max_length=2)]]
+
+    @model_validator(mode="after")
+    def _check(self) -> GaussianMixture:
+        n = len(self.weights)
+        if len(self.means) != n or len(self.covariances) != n:
+            raise ValueError(
+                f"weights, means and covariances must have the same length "
+                f"(got {n}, {len(self.means)}, {len(self.covariances)})"
+            )
+        if any(w < 0 or not math.isfinite(w) for w in self.weights) or sum(self.weights) <= 0:
+            raise ValueError("weights must be finite, non-negative and not all zero")
+        for i, c in enumerate(self.covariances):
+            (a, b), (b2, d) = c
+            if abs(b - b2) > 1e-12 * max(1.0, abs(b)):
+                raise ValueError(f"covariances[{i}] is not symmetric")
+            if a <= 0 or a * d - b * b <= 0:
+                raise ValueError(f"covariances[{i}] is not positive definite")
+        return self
+
+
+class InformationMap(_Model):
+    """The information (target) distribution: either a Gaussian mixture or a grid.
+
+    ``grid`` is a list of rows, row 0 at y = 0 (the bottom of the domain), values at cell centres,
+    non-negative; the planner normalises it to sum 1. ``resolution`` is the number of cells per side used
+    to evaluate a Gaussian mixture.
+    """
+
+    gmm: GaussianMixture | None = None
+    grid: list[list[float]] | None = None
+    resolution: int = Field(default=200, ge=8, le=2048, description="cells per side for a gmm map")
+
+    @model_validator(mode="after")
+    def _one_of(self) -> InformationMap:
+        if (self.gmm is None) == (self.grid is None):
+            raise ValueError("give exactly one of 'gmm' or 'grid'")
+        if self.grid is not None:
+            if len(self.grid) < 2:
+                raise ValueError("grid needs at least 2 rows")
+            width = len(self.grid[0])
+            if width < 2 or any(len(r) != width for r in self.grid):
+                raise ValueError("grid rows must all have the same length (at least 2)")
+            total = 0.0
+            for row in self.grid:
+                for v in row:
+                    if not math.isfinite(v) or v < 0:
+                        raise ValueError("grid values must be finite and non-negative")
+                    total += v
+            if total <= 0:
+                raise ValueError("grid is all zero: there is no information to search for")
+        return self
+
+
+class IntegratorMotion(_Model):
+    """First-order integrator: each step moves at most ``max_speed * dt`` in any direction."""
+
+    model: Literal["integrator"]
+    max_speed: float = Field(gt=0, description="domain units per second")
+
+
+class DiffDriveMotion(_Model):
+    """Differential drive (unicycle): ``0 <= v <= max_speed``, curvature ``|dtheta/ds| <= max_curvature``."""
+
+    model: Literal["diff_drive"]
+    max_speed: float = Field(gt=0, description="domain units per second")
+    max_curvature: float = Field(gt=0, description="1 / domain unit (1 / turning radius)")
+
+
+class PointSensor(_Model):
+    """An ideal point sensor: the coverage coefficients are not filtered."""
+
+    model: Literal["point"]
+
+
+class GaussianSensor(_Model):
+    """A Gaussian footprint ``N(0, sigma^2 I)`` with peak detection probability ``detection_prob``."""
+
+    model: Literal["gaussian"]
+    sigma: float = Field(gt=0, description="footprint standard deviation, domain units")
+    detection_prob: float = Field(default=1.0, gt=0, le=1)
+
+
+Motion = Annotated[IntegratorMotion | DiffDriveMotion, Field(discriminator="model")]
+Sensor = Annotated[PointSensor | GaussianSensor, Field(discriminator="model")]
+
+
+class AgentType(_Model):
+    """One type of robot in the team, with its own allowed start set.
+
+    ``start_candidates`` are points, ``start_regions`` are simple polygons (a list of ``[x, y]``
+    vertices, no holes; a robot may start anywhere inside). Both empty means the type may start anywhere
+    in the domain.
+    """
+
+    name: str = Field(min_length=1, max_length=64)
+    count: int = Field(ge=1, le=64)
+    motion: Motion
+    sensor: Sensor = Field(default_factory=lambda: PointSensor(model="point"))
+    start_candidates: list[Point2] = Field(default_factory=list)
+    start_regions: list[Annotated[list[Point2], Field(min_length=3)]] = Field(default_factory=list)
+
+
+class SolverOptions(_Model):
+    """Knobs of the optimiser; the defaults are the ones benchmarked in the README."""
+
+    max_iterations: int = Field(default=400, ge=1, le=100_000, description="L-BFGS iterations, finest level")
+    levels: int = Field(default=3, ge=1, le=6, description="coarse-to-fine time levels (factor 2 each)")
+    screen_iterations: int = Field(default=60, ge=1, le=10_000)
+    screen_budget: int = Field(default=120, ge=1, le=100_000, description="start assignments screened")
+    refine_top: int = Field(default=4, ge=1, le=64, description="screened assignments fully optimised")
+    region_samples: int = Field(default=6, ge=1, le=256, description="screening points per start region")
+    boundary_weight: float = Field(default=50.0, gt=0, description="diff-drive domain penalty weight")
+    heterogeneous: Literal["auto", "spectral", "joint"] = Field(
+        default="auto",
+        description="spectral: each type plans on its band; joint: one centralised optimisation; "
+        "auto: spectral, then a joint refinement of the whole team",
+    )
+    coverage_radius: float | None = Field(
+        default=None, gt=0, description="detection radius of point sensors (domain units); default 2% of the diagonal"
+    )
+
+
+class ProblemSpec(_Model):
+    """A whole planning problem, as stored in a planning-problem JSON file."""
+
+    domain: Domain
+    information_map: InformationMap
+    n_coefficients: int = Field(default=10, ge=2, le=64, description="K, cosine indices 0..K-1 per axis")
+    horizon_steps: int = Field(ge=2, le=200_000, description="samples per robot, the start included")
+    dt: float = Field(default=1.0, gt=0, description="seconds between samples")
+    team: list[AgentType] = Field(min_length=1)
+    method: Method = "multi_optimized"
+    starts: list[Point2] | None = Field(
+        default=None, description="one start per robot, in team order; required by method 'fixed'"
+    )
+    seed: int = 0
+    options: SolverOptions = Field(default_factory=SolverOptions)
+
+    @field_validator("team")
+    @classmethod
+    def _unique_names(cls, team: list[AgentType]) -> list[AgentType]:
+        names = [t.name for t in team]
+        dup = {n for n in names if names.count(n) > 1}
+        if dup:
+            raise ValueError(f"team entry names must be unique; repeated: {sorted(dup)}")
+        return team
+
+    @model_validator(mode="after")
+    def _check(self) -> ProblemSpec:
+        w, h = self.domain.width, self.domain.height
+        n_robots = sum(t.count for t in self.team)
+        if n_robots * self.horizon_steps > 2_000_000:
+            raise ValueError(f"robots x horizon_steps = {n_robots * self.horizon_steps} exceeds 2,000,000")
+        for ti, t in enumerate(self.team):
+            for ci, (x, y) in enumerate(t.start_candidates):
+                if not (0 <= x <= w and 0 <= y <= h):
+                    raise ValueError(
+                        f"team[{ti}].start_candidates[{ci}] = [{x}, {y}] lies outside the domain [0,{w}]x[0,{h}]"
+                    )
+            for ri, ring in enumerate(t.start_regions):
+                for x, y in ring:
+                    if not (0 <= x <= w and 0 <= y <= h):
+                        raise ValueError(
+                            f"team[{ti}].start_regions[{ri}] has vertex [{x}, {y}] outside the domain"
+                        )
+        if self.method == "fixed":
+            if self.starts is None:
+                raise ValueError("method 'fixed' needs 'starts': one [x, y] per robot in team order")
+        if self.starts is not None:
+            if len(self.starts) != n_robots:
+                raise ValueError(f"'starts' has {len(self.starts)} points, the team has {n_robots} robots")
+            for i, (x, y) in enumerate(self.starts):
+                if not (0 <= x <= w and 0 <= y <= h):
+                    raise ValueError(f"starts[{i}] = [{x}, {y}] lies outside the domain")
+        return self
+
+
+def format_validation_error(exc: Exception) -> str:
+    """Render a pydantic ``ValidationError`` as lines ``field.path: message`` (anything else: ``str``)."""
+    errors = getattr(exc, "errors", None)
+    if errors is None:
+        return str(exc)
+    lines = []
+    for e in errors():
+        loc = ".".join(str(p) for p in e.get("loc", ())) or "(root)"
+        lines.append(f"{loc}: {e.get('msg', '')}")
+    return "; ".join(lines)

@@ -1,0 +1,253 @@
+"""``/rasters``: upload (streamed to disk with a byte limit, validated by ``geo``), describe, delete."""
+
+from __future__ import annotations
+
+import asyncio
+import shutil
+import uuid
+from pathlib import Path
+from typing import Any
+
+from fastapi import APIRouter, Depends, Request, Response
+from python_multipart.multipart import MultipartParser, parse_options_header
+from starlette.concurrency import run_in_threadpool
+
+from service.api.links import link, url
+from service.deps import ArtifactsDep, JobStoreDep, OwnerDep, SettingsDep, get_owner
+from service.errors import INVALID_INPUT, NO_SUCH_RASTER, PAYLOAD_TOO_LARGE, ServiceError, invalid_field
+from service.models import ProblemDetails, RasterInfo
+from service.store import RasterRecord
+
+router = APIRouter(prefix="/rasters", tags=["rasters"], dependencies=[Depends(get_owner)])
+
+_UPLOAD_BODY = {
+    "requestBody": {
+        "required": True,
+        "content": {
+            "multipart/form-data": {
+                "schema": {
+                    "type": "object",
+                    "title": "RasterUpload",
+                    "required": ["file"],
+                    "properties": {
+                        "file": {"type": "string", "format": "binary", "description": "a GeoTIFF"}
+                    },
+                }
+            }
+        },
+    }
+}
+_PROBLEMS: dict[int | str, dict[str, Any]] = {
+    401: {"model": ProblemDetails, "description": "missing or invalid API key"},
+    404: {"model": ProblemDetails, "description": "no such raster"},
+}
+
+
+def too_large(limit: int) -> ServiceError:
+    """Return the 413 error for an upload over ``limit`` bytes."""
+    return ServiceError(
+        413, PAYLOAD_TOO_LARGE, "Payload too large", f"the upload exceeds the limit of {limit} bytes"
+    )
+
+
+class _FilePart:
+    """Streaming multipart state: writes the part named ``file`` to ``path``, counting bytes."""
+
+    def __init__(self, path: Path, limit: int) -> None:
+        self.path = path
+        self.limit = limit
+        self.size = 0
+        self.filename = "upload.tif"
+        self.found = False
+        self._fh: Any = None
+        self._field = b""
+        self._value = b""
+        self._headers: dict[bytes, bytes] = {}
+        self._current = False
+
+    def callbacks(self) -> dict[str, Any]:
+        def on_part_begin() -> None:
+            self._headers = {}
+            self._current = False
+
+        def on_header_field(data: bytes, start: int, end: int) -> None:
+            self._field += data[start:end]
+
+        def on_header_value(data: bytes, start: int, end: int) -> None:
+            self._value += data[start:end]
+
+        def on_header_end() -> None:
+            self._headers[self._field.lower()] = self._value
+            self._field = b""
+            self._value = b""
+
+        def on_headers_finished() -> None:
+            _, params = parse_options_header(self._headers.get(b"content-disposition", b""))
+            if params.get(b"name") == b"file" and not self.found:
+                self.found = True
+                self._current = True
+                name = params.get(b"filename", b"upload.tif").decode("utf-8", "replace")
+                self.filename = Path(name.replace("\\", "/")).name[:255] or "upload.tif"
+                self._fh = self.path.open("wb")
+
+        def on_part_data(data: bytes, start: int, end: int) -> None:
+            if not self._current:
+                return
+            self.size += end - start
+            if self.size > self.limit:
+                raise OverflowError
+            self._fh.write(data[start:end])
+
+        def on_part_end() -> None:
+            if self._current and self._fh is not None:
+                self._fh.close()
+                self._fh = None
+            self._current = False
+
+        return {
+            "on_part_begin": on_part_begin,
+            "on_header_field": on_header_field,
+            "on_header_value": on_header_value,
+            "on_header_end": on_header_end,
+            "on_headers_finished": on_headers_finished,
+            "on_part_data": on_part_data,
+            "on_part_end": on_part_end,
+        }
+
+    def close(self) -> None:
+        if self._fh is not None:
+            self._fh.close()
+            self._fh = None
+
+
+def _raster_model(request: Request, rec: RasterRecord) -> RasterInfo:
+    info = rec.info
+    res = info.get("resolution_m")
+    resolution = float(min(res)) if isinstance(res, list | tuple) else float(res or 0.0)
+    return RasterInfo(
+        id=rec.id,
+        filename=rec.filename,
+        size_bytes=rec.size_bytes,
+        crs=str(info.get("crs")),
+        bounds=[float(v) for v in info["bounds"]],
+        bounds_wgs84=[float(v) for v in info["bounds_wgs84"]],
+        width=int(info["width"]),
+        height=int(info["height"]),
+        bands=int(info["bands"]),
+        resolution_m=resolution,
+        created=rec.created,
+        links=[link(request, f"/rasters/{rec.id}", "self")],
+    )
+
+
+async def _receive_upload(request: Request, path: Path, limit: int) -> _FilePart:
+    ctype, params = parse_options_header(request.headers.get("content-type", ""))
+    if ctype != b"multipart/form-data" or b"boundary" not in params:
+        raise ServiceError(
+            415,
+            INVALID_INPUT,
+            "Unsupported media type",
+            "send the GeoTIFF as multipart/form-data, field 'file'",
+        )
+    declared = request.headers.get("content-length")
+    if declared is not None and declared.isdigit() and int(declared) > limit + 64 * 1024:
+        raise too_large(limit)
+    part = _FilePart(path, limit)
+    parser = MultipartParser(params[b"boundary"], part.callbacks())  # type: ignore[arg-type]
+    received = 0
+    try:
+        async for chunk in request.stream():
+            received += len(chunk)
+            if received > limit + 64 * 1024:
+                raise OverflowError
+            parser.write(chunk)
+        parser.finalize()
+    except OverflowError:
+        part.close()
+        raise too_large(limit) from None
+    except Exception as exc:
+        part.close()
+        if isinstance(exc, ServiceError):
+            raise
+        raise ServiceError(400, INVALID_INPUT, "Bad request", "the multipart body is malformed") from exc
+    part.close()
+    if not part.found:
+        raise invalid_field("file", "the multipart body has no part named 'file' (the GeoTIFF)")
+    return part
+
+
+@router.post(
+    "",
+    status_code=201,
+    response_model=RasterInfo,
+    name="upload_raster",
+    summary="Upload a GeoTIFF orthomosaic",
+    openapi_extra=_UPLOAD_BODY,
+    responses={
+        **_PROBLEMS,
+        413: {"model": ProblemDetails, "description": "too large"},
+        422: {"model": ProblemDetails, "description": "not a usable GeoTIFF"},
+    },
+)
+async def upload_raster(
+    request: Request,
+    response: Response,
+    settings: SettingsDep,
+    store: JobStoreDep,
+    artifacts: ArtifactsDep,
+    owner: OwnerDep,
+) -> RasterInfo:
+    """Stream a GeoTIFF to storage (byte limit ``ERGOSAR_MAX_UPLOAD_BYTES``), validate it with ``geo``.
+
+    Answers 201 with ``Location: /rasters/{id}``; pass ``{"href": "/rasters/{id}"}`` as ``orthomosaic``.
+    """
+    raster_id = str(uuid.uuid4())
+    tmp_dir = artifacts.upload_tmp(raster_id)
+    tmp_dir.mkdir(parents=True, exist_ok=True)
+    tmp = tmp_dir / "orthomosaic.tif"
+    try:
+        part = await _receive_upload(request, tmp, settings.max_upload_bytes)
+        import geo
+
+        info = await run_in_threadpool(geo.inspect_raster, tmp, max_pixels=settings.raster_max_pixels)
+        final = artifacts.raster_path(raster_id)
+        await asyncio.to_thread(shutil.move, tmp, final)
+        store.add_raster(
+            raster_id, owner=owner, filename=part.filename, size_bytes=part.size, info=info.to_dict()
+        )
+    finally:
+        shutil.rmtree(tmp_dir, ignore_errors=True)
+    rec = store.get_raster(raster_id)
+    assert rec is not None
+    response.headers["Location"] = url(request, f"/rasters/{raster_id}")
+    return _raster_model(request, rec)
+
+
+def _get(store: Any, raster_id: str, owner: str) -> RasterRecord:
+    rec = store.get_raster(raster_id, owner=owner)
+    if rec is None:
+        raise ServiceError(404, NO_SUCH_RASTER, "No such raster", f"there is no raster {raster_id!r}")
+    return rec  # type: ignore[no-any-return]
+
+
+@router.get(
+    "/{raster_id}",
+    response_model=RasterInfo,
+    name="get_raster",
+    summary="Describe a raster",
+    responses=_PROBLEMS,
+)
+def get_raster(raster_id: str, request: Request, store: JobStoreDep, owner: OwnerDep) -> RasterInfo:
+    """Return an uploaded raster's description."""
+    return _raster_model(request, _get(store, raster_id, owner))
+
+
+@router.delete(
+    "/{raster_id}", status_code=204, name="delete_raster", summary="Delete a raster", responses=_PROBLEMS
+)
+def delete_raster(raster_id: str, store: JobStoreDep, artifacts: ArtifactsDep, owner: OwnerDep) -> Response:
+    """Delete an uploaded raster (jobs that already ran keep their results)."""
+    _get(store, raster_id, owner)
+    store.delete_raster(raster_id, owner=owner)
+    artifacts.delete_raster(raster_id)
+    return Response(status_code=204)

@@ -1,0 +1,84 @@
+"""``create_app(settings)``: wires routers, error handlers and the lifespan (stores and dispatcher)."""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI
+from fastapi.routing import APIRoute
+
+from service.api import core, jobs, processes, rasters
+from service.artifacts import ArtifactStore
+from service.dispatch import make_dispatcher
+from service.errors import add_exception_handlers
+from service.settings import Settings, get_settings
+from service.store import JobStore
+
+logger = logging.getLogger("ergosar.service")
+
+API_VERSION = "1.0.0"
+
+
+def operation_id(route: APIRoute) -> str:
+    """Return a route's stable OpenAPI operation id: its ``name`` (``list_jobs``, ``execute_process`` ...)."""
+    return route.name
+
+
+def harden_gdal() -> None:
+    """Set the GDAL options that keep uploaded files from opening VRTs or listing directories."""
+    skip = os.environ.get("GDAL_SKIP", "")
+    if "VRT" not in skip.split():
+        os.environ["GDAL_SKIP"] = (skip + " VRT").strip()
+    os.environ["GDAL_DISABLE_READDIR_ON_OPEN"] = "EMPTY_DIR"
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """Return the ergosar API for ``settings`` (default: :func:`get_settings`).
+
+    Nothing starts until the app's lifespan runs: then the tables and directories are created, the
+    dispatcher starts (local workers, or the Celery producer and the reaper) and every job still accepted
+    is dispatched again.
+    """
+    settings = settings or get_settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        harden_gdal()
+        settings.data_dir.mkdir(parents=True, exist_ok=True)
+        store = JobStore(settings.sqlalchemy_url, schema=settings.database_schema)
+        store.create_tables()
+        artifacts = ArtifactStore(settings.data_dir)
+        artifacts.ensure()
+        dispatcher = make_dispatcher(settings, store)
+        dispatcher.start()
+        app.state.store = store
+        app.state.artifacts = artifacts
+        app.state.dispatcher = dispatcher
+        logger.info("ergosar API ready (%s mode, %d workers)", dispatcher.mode, dispatcher.worker_count)
+        try:
+            yield
+        finally:
+            dispatcher.stop()
+            store.dispose()
+
+    app = FastAPI(
+        title="ergosar",
+        version=API_VERSION,
+        description="Ergodic search planning for disaster response, as an OGC API - Processes service.",
+        docs_url=None,
+        redoc_url=None,
+        openapi_url=None,
+        lifespan=lifespan,
+        generate_unique_id_function=operation_id,
+    )
+    app.state.settings = settings
+    add_exception_handlers(app)
+    app.include_router(core.public)
+    app.include_router(core.protected)
+    app.include_router(rasters.router)
+    app.include_router(processes.router)
+    app.include_router(jobs.router)
+    return app

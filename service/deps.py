@@ -1,0 +1,84 @@
+"""FastAPI dependencies as ``Annotated`` aliases: settings, stores, dispatcher and the caller's identity."""
+
+from __future__ import annotations
+
+import hashlib
+import hmac
+from typing import Annotated
+
+from fastapi import Depends, Request
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+
+from service.artifacts import ArtifactStore
+from service.dispatch import Dispatcher
+from service.errors import UNAUTHORIZED, ServiceError
+from service.settings import Settings
+from service.store import JobStore
+
+
+def get_app_settings(request: Request) -> Settings:
+    """Return the settings the app was created with."""
+    settings: Settings = request.app.state.settings
+    return settings
+
+
+def get_job_store(request: Request) -> JobStore:
+    """Return the app's job store."""
+    store: JobStore = request.app.state.store
+    return store
+
+
+def get_artifacts(request: Request) -> ArtifactStore:
+    """Return the app's artifact store."""
+    artifacts: ArtifactStore = request.app.state.artifacts
+    return artifacts
+
+
+def get_dispatcher(request: Request) -> Dispatcher:
+    """Return the app's dispatcher."""
+    dispatcher: Dispatcher = request.app.state.dispatcher
+    return dispatcher
+
+
+SettingsDep = Annotated[Settings, Depends(get_app_settings)]
+JobStoreDep = Annotated[JobStore, Depends(get_job_store)]
+ArtifactsDep = Annotated[ArtifactStore, Depends(get_artifacts)]
+DispatcherDep = Annotated[Dispatcher, Depends(get_dispatcher)]
+
+bearer = HTTPBearer(auto_error=False, description="an API key (only when the service has ERGOSAR_API_KEYS)")
+
+
+def owner_of_key(key: str) -> str:
+    """Return the owner id stored with rasters and jobs of an API key (a hash, never the key)."""
+    return hashlib.sha256(key.encode()).hexdigest()[:32]
+
+
+def get_owner(
+    settings: SettingsDep,
+    credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)],
+) -> str:
+    """Return the caller's owner id: ``""`` without API keys, else the hash of a valid key (401 otherwise)."""
+    if not settings.api_keys:
+        return ""
+    if credentials is None or credentials.scheme.lower() != "bearer":
+        raise ServiceError(
+            401,
+            UNAUTHORIZED,
+            "Unauthorized",
+            "send an API key as 'Authorization: Bearer <key>'",
+            headers={"WWW-Authenticate": "Bearer"},
+        )
+    given = credentials.credentials.encode()
+    for key in settings.api_keys:
+        if hmac.compare_digest(given, key.encode()):
+            return owner_of_key(key)
+    raise ServiceError(
+        401,
+        UNAUTHORIZED,
+        "Unauthorized",
+        "the API key is not valid",
+        headers={"WWW-Authenticate": 'Bearer error="invalid_token"'},
+    )
+
+
+OwnerDep = Annotated[str, Depends(get_owner)]

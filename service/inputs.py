@@ -1,0 +1,278 @@
+"""Input models of the processes, validated before a job is accepted.
+
+Team entries are the planning-problem file's ``AgentType`` entries without the start sets (those come
+from the start zones), in metres, seconds, m/s and 1/m. Start zones are a GeoJSON FeatureCollection of
+Polygons or MultiPolygons (lon/lat) whose property ``robot_types`` lists the team entries allowed to start
+there (absent: all).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+MethodName = Literal["fixed", "single_random", "multi_random", "single_optimized", "multi_optimized"]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class RasterReference(_Model):
+    """A reference to an uploaded raster: ``{"href": "/rasters/{id}"}`` (as ``POST /rasters`` answers)."""
+
+    href: str = Field(min_length=1, max_length=2048, examples=["/rasters/5b1f..."])
+    type: str | None = Field(default=None, description="media type, e.g. image/tiff; application=geotiff")
+
+    @property
+    def raster_id(self) -> str:
+        """Return the raster id at the end of ``href`` (absolute URLs of this API work too)."""
+        path = self.href.split("?", 1)[0].rstrip("/")
+        marker = "/rasters/"
+        if marker not in path:
+            raise ValueError("href must point at an uploaded raster: /rasters/{id}")
+        return path.rsplit(marker, 1)[1]
+
+
+class Motion(_Model):
+    """How a robot moves: ``integrator`` (any direction) or ``diff_drive`` (needs ``max_curvature``)."""
+
+    model: Literal["integrator", "diff_drive"]
+    max_speed: float = Field(gt=0, description="m/s")
+    max_curvature: float | None = Field(default=None, gt=0, description="1/m (diff_drive only)")
+
+    @model_validator(mode="after")
+    def _curvature(self) -> Motion:
+        if self.model == "diff_drive" and self.max_curvature is None:
+            raise ValueError("diff_drive motion needs max_curvature (1 / turning radius in metres)")
+        if self.model == "integrator" and self.max_curvature is not None:
+            raise ValueError("integrator motion takes no max_curvature")
+        return self
+
+
+class Sensor(_Model):
+    """What a robot sees: ``point`` or ``gaussian`` (footprint ``sigma`` in metres)."""
+
+    model: Literal["point", "gaussian"] = "point"
+    sigma: float | None = Field(default=None, gt=0, description="footprint standard deviation, metres")
+    detection_prob: float | None = Field(default=None, gt=0, le=1)
+
+    @model_validator(mode="after")
+    def _sigma(self) -> Sensor:
+        if self.model == "gaussian" and self.sigma is None:
+            raise ValueError("a gaussian sensor needs sigma (metres)")
+        if self.model == "point" and (self.sigma is not None or self.detection_prob is not None):
+            raise ValueError("a point sensor takes no sigma or detection_prob")
+        return self
+
+
+class TeamEntry(_Model):
+    """One type of robot: a unique name, how many, how it moves and what it senses."""
+
+    name: str = Field(min_length=1, max_length=64)
+    count: int = Field(ge=1, le=64)
+    motion: Motion
+    sensor: Sensor = Field(default_factory=Sensor)
+
+    def to_problem_dict(self) -> dict[str, Any]:
+        """Return the entry as in the planning-problem file (``None`` members left out)."""
+        return self.model_dump(exclude_none=True)
+
+
+class ZoneGeometry(_Model):
+    """A Polygon or MultiPolygon (GeoJSON, lon/lat unless the collection has a legacy ``crs``)."""
+
+    type: Literal["Polygon", "MultiPolygon"]
+    coordinates: list[Any] = Field(min_length=1)
+
+
+class ZoneProperties(BaseModel):
+    """Properties of a start zone; other members are kept."""
+
+    model_config = ConfigDict(extra="allow")
+
+    name: str | None = Field(default=None, max_length=200)
+    robot_types: list[str] | None = Field(default=None, description="team entry names; absent = all")
+
+
+class StartZone(_Model):
+    """One start zone (a GeoJSON Feature)."""
+
+    model_config = ConfigDict(extra="allow")
+
+    type: Literal["Feature"]
+    geometry: ZoneGeometry
+    properties: ZoneProperties = Field(default_factory=ZoneProperties)
+
+
+class StartZones(BaseModel):
+    """The start zones: a GeoJSON FeatureCollection."""
+
+    model_config = ConfigDict(extra="allow")
+
+    type: Literal["FeatureCollection"]
+    features: list[StartZone] = Field(min_length=1)
+    crs: dict[str, Any] | None = Field(default=None, description="legacy GeoJSON crs member (honoured)")
+
+    @model_validator(mode="after")
+    def _coordinates(self) -> StartZones:
+        geographic = self.crs is None
+        for i, f in enumerate(self.features):
+            depth = 3 if f.geometry.type == "Polygon" else 4
+            _check_positions(f.geometry.coordinates, depth, f"features.{i}.geometry.coordinates", geographic)
+        return self
+
+
+def _check_positions(value: Any, depth: int, where: str, geographic: bool) -> None:
+    if depth == 1:
+        if not isinstance(value, list) or not 2 <= len(value) <= 3:
+            raise ValueError(f"{where}: a position is a list of 2 or 3 numbers")
+        if not all(
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in value
+        ):
+            raise ValueError(f"{where}: positions must be finite numbers")
+        if geographic and not (-180 <= value[0] <= 180 and -90 <= value[1] <= 90):
+            raise ValueError(f"{where}: [{value[0]}, {value[1]}] is not a lon/lat position (RFC 7946)")
+        return
+    if not isinstance(value, list) or not value:
+        raise ValueError(f"{where}: expected a non-empty nested list of positions")
+    if depth == 2 and len(value) < 4:
+        raise ValueError(f"{where}: a polygon ring needs at least 4 positions (closed)")
+    for v in value:
+        _check_positions(v, depth - 1, where, geographic)
+
+
+class PlanOptions(_Model):
+    """Optional knobs: the planning grid and damage weighting (geo) and the optimiser (planner)."""
+
+    planning_grid: int | None = Field(default=None, ge=8, le=1024, description="cells along the longer side")
+    damage_weights: dict[str, float] | None = Field(default=None, description="damage class -> weight")
+    smoothing_m: float | None = Field(default=None, ge=0, description="Gaussian smoothing of the map, metres")
+    n_coefficients: int = Field(default=10, ge=2, le=64, description="cosine coefficients per axis")
+    max_iterations: int | None = Field(default=None, ge=1, le=100_000)
+    levels: int | None = Field(default=None, ge=1, le=6)
+    screen_iterations: int | None = Field(default=None, ge=1, le=10_000)
+    screen_budget: int | None = Field(default=None, ge=1, le=100_000)
+    refine_top: int | None = Field(default=None, ge=1, le=64)
+    region_samples: int | None = Field(default=None, ge=1, le=256)
+    heterogeneous: Literal["auto", "spectral", "joint"] | None = None
+    coverage_radius_m: float | None = Field(default=None, gt=0)
+    baseline: bool = Field(default=True, description="also plan with single_random for comparison")
+
+    def solver_options(self) -> dict[str, Any]:
+        """Return the planner's ``SolverOptions`` members that were set."""
+        names = (
+            "max_iterations",
+            "levels",
+            "screen_iterations",
+            "screen_budget",
+            "refine_top",
+            "region_samples",
+            "heterogeneous",
+        )
+        out = {n: getattr(self, n) for n in names if getattr(self, n) is not None}
+        if self.coverage_radius_m is not None:
+            out["coverage_radius"] = self.coverage_radius_m
+        return out
+
+
+class SceneInputsBase(_Model):
+    """Inputs shared by both processes."""
+
+    orthomosaic: RasterReference
+    damage: Any = Field(description="damage polygons inline: CRASAR list, GeoJSON FeatureCollection or xBD")
+
+    @field_validator("damage")
+    @classmethod
+    def _damage_json(cls, value: Any) -> Any:
+        if not isinstance(value, list | dict):
+            raise ValueError(
+                "damage must be inline JSON: a CRASAR array, a GeoJSON object or an xBD document"
+            )
+        return value
+
+
+class PlanSearchInputs(SceneInputsBase):
+    """Inputs of ``plan-search``."""
+
+    start_zones: StartZones
+    team: list[TeamEntry] = Field(min_length=1, max_length=32)
+    horizon_s: float = Field(gt=0, description="length of the plan, seconds")
+    dt_s: float = Field(default=1.0, gt=0, description="seconds between trajectory samples")
+    method: MethodName = "multi_optimized"
+    seed: int = Field(default=0, ge=0, le=2**32 - 1)
+    starts: list[list[float]] | None = Field(
+        default=None, description="method 'fixed' only: one [lon, lat] per robot in team order"
+    )
+    options: PlanOptions = Field(default_factory=PlanOptions)
+
+    @property
+    def horizon_steps(self) -> int:
+        """Samples per robot, the start included."""
+        return int(round(self.horizon_s / self.dt_s)) + 1
+
+    @model_validator(mode="after")
+    def _consistent(self) -> PlanSearchInputs:
+        names = [t.name for t in self.team]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ValueError(f"team entry names must be unique; repeated: {dup}")
+        steps = self.horizon_steps
+        if not 2 <= steps <= 200_000:
+            raise ValueError(f"horizon_s / dt_s gives {steps} samples; allowed 2 .. 200000")
+        robots = sum(t.count for t in self.team)
+        if robots * steps > 2_000_000:
+            raise ValueError(f"robots x samples = {robots * steps} exceeds 2,000,000: shorten horizon_s")
+        for i, f in enumerate(self.start_zones.features):
+            for n in f.properties.robot_types or []:
+                if n not in names:
+                    raise ValueError(
+                        f"start_zones.features.{i}.properties.robot_types names {n!r}, which is not in the "
+                        f"team ({names})"
+                    )
+        for t in self.team:
+            if not any(
+                f.properties.robot_types is None or t.name in f.properties.robot_types
+                for f in self.start_zones.features
+            ):
+                raise ValueError(
+                    f"team entry {t.name!r} has no start zone: no feature lists it in robot_types"
+                )
+        if self.method == "fixed":
+            if self.starts is None:
+                raise ValueError("method 'fixed' needs 'starts': one [lon, lat] per robot in team order")
+        if self.starts is not None:
+            if len(self.starts) != robots:
+                raise ValueError(f"'starts' has {len(self.starts)} points, the team has {robots} robots")
+            for i, p in enumerate(self.starts):
+                _check_positions(p, 1, f"starts.{i}", True)
+        return self
+
+
+class InformationMapInputs(SceneInputsBase):
+    """Inputs of ``information-map``: the map and, with start zones and team names, the candidate sets."""
+
+    start_zones: StartZones | None = None
+    team_names: list[str] | None = Field(default=None, description="team entry names; default: from zones")
+    options: PlanOptions = Field(default_factory=PlanOptions)
+
+    def names(self) -> list[str]:
+        """Return the team names the scene is built for."""
+        if self.team_names:
+            return list(self.team_names)
+        found: list[str] = []
+        for f in self.start_zones.features if self.start_zones else []:
+            for n in f.properties.robot_types or []:
+                if n not in found:
+                    found.append(n)
+        return found
+
+
+class SleepInputs(_Model):
+    """Inputs of the internal ``sleep`` test process (enabled by ``ERGOSAR_ENABLE_TEST_PROCESSES``)."""
+
+    seconds: float = Field(default=1.0, ge=0, le=3600)
+    fail: bool = False
+    ignore_cancel: bool = Field(default=False, description="do not look at the cancel flag (tests the kill)")

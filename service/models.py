@@ -1,0 +1,165 @@
+"""API-facing pydantic models, with stable names (they become the OpenAPI component names).
+
+Positions are ``list[float]`` of 2-3 items, never tuples (``prefixItems`` breaks client generators), and no
+field is a discriminated union.
+"""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class Link(BaseModel):
+    """A web link (OGC API Common)."""
+
+    href: str
+    rel: str
+    type: str | None = None
+    title: str | None = None
+
+
+class LandingPage(BaseModel):
+    """The landing page: a title and links to the API's resources."""
+
+    title: str
+    description: str
+    links: list[Link]
+
+
+class ConformanceDeclaration(BaseModel):
+    """The conformance classes the API implements."""
+
+    conformsTo: list[str]  # noqa: N815 - OGC member name
+
+
+class Health(BaseModel):
+    """Whether the job store, the artifact store and the dispatcher are reachable."""
+
+    status: Literal["ok", "degraded"]
+    database: bool
+    artifacts: bool
+    dispatcher: bool
+    mode: Literal["embedded", "distributed"]
+    workers: int
+
+
+class RasterInfo(BaseModel):
+    """An uploaded, validated GeoTIFF (``bounds`` in its CRS, ``bounds_wgs84`` west, south, east, north)."""
+
+    id: str
+    filename: str
+    size_bytes: int
+    crs: str
+    bounds: list[float] = Field(min_length=4, max_length=4)
+    bounds_wgs84: list[float] = Field(min_length=4, max_length=4)
+    width: int
+    height: int
+    bands: int
+    resolution_m: float
+    created: datetime
+    links: list[Link] = Field(default_factory=list)
+
+
+class InputDescription(BaseModel):
+    """One process input: title, description, occurrence and a JSON schema."""
+
+    title: str
+    description: str
+    minOccurs: int = 1  # noqa: N815 - OGC member name
+    maxOccurs: int = 1  # noqa: N815 - OGC member name
+    schema_: dict[str, Any] = Field(alias="schema", serialization_alias="schema")
+
+    model_config = ConfigDict(populate_by_name=True)
+
+
+class OutputDescription(BaseModel):
+    """One process output: title, description and a JSON schema."""
+
+    title: str
+    description: str
+    schema_: dict[str, Any] = Field(alias="schema", serialization_alias="schema")
+
+    model_config = ConfigDict(populate_by_name=True)
+
+
+class ProcessSummary(BaseModel):
+    """A process in the list (OGC ``processSummary``)."""
+
+    id: str
+    title: str
+    description: str
+    version: str
+    jobControlOptions: list[str]  # noqa: N815 - OGC member name
+    outputTransmission: list[str]  # noqa: N815 - OGC member name
+    links: list[Link]
+
+
+class ProcessDescription(ProcessSummary):
+    """A process with its inputs and outputs (OGC ``process``)."""
+
+    inputs: dict[str, InputDescription]
+    outputs: dict[str, OutputDescription]
+
+
+class ProcessList(BaseModel):
+    """All processes."""
+
+    processes: list[ProcessSummary]
+    links: list[Link]
+
+
+class ExecuteRequest(BaseModel):
+    """An execution request: ``inputs`` by name (see the process description for their schemas)."""
+
+    inputs: dict[str, Any] = Field(default_factory=dict)
+    outputs: dict[str, Any] | None = None
+    response: Literal["document", "raw"] = "document"
+
+
+class StatusInfo(BaseModel):
+    """A job's status document (OGC ``statusInfo``)."""
+
+    jobID: str  # noqa: N815 - OGC member name
+    type: Literal["process"] = "process"
+    processID: str  # noqa: N815 - OGC member name
+    status: Literal["accepted", "running", "successful", "failed", "dismissed"]
+    message: str
+    progress: int = Field(ge=0, le=100)
+    created: datetime
+    started: datetime | None = None
+    finished: datetime | None = None
+    updated: datetime
+    attempts: int = 0
+    error: dict[str, Any] | None = None
+    links: list[Link]
+
+
+class JobList(BaseModel):
+    """One page of jobs, newest first."""
+
+    jobs: list[StatusInfo]
+    numberMatched: int  # noqa: N815 - OGC member name
+    numberReturned: int  # noqa: N815 - OGC member name
+    links: list[Link]
+
+
+class ProblemDetails(BaseModel):
+    """An RFC 7807 problem document."""
+
+    type: str
+    title: str
+    status: int
+    detail: str
+    instance: str | None = None
+    errors: list[dict[str, str]] | None = None
+
+
+class JobResults(BaseModel):
+    """A job's results document; its members depend on the process (see its ``outputs``)."""
+
+    model_config = ConfigDict(extra="allow")
+
+    links: list[Link] = Field(default_factory=list)

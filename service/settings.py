@@ -1,0 +1,97 @@
+"""Service settings, read from the environment (prefix ``ERGOSAR_``) by pydantic-settings.
+
+Nothing here reads the environment at import time: :func:`get_settings` builds the settings on first use
+and caches them; tests build :class:`Settings` objects directly and hand them to ``create_app``.
+"""
+
+from __future__ import annotations
+
+import os
+from functools import lru_cache
+from pathlib import Path
+from typing import Annotated
+
+from pydantic import Field, field_validator
+from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
+
+
+class Settings(BaseSettings):
+    """Everything the API, the workers and the job function need to know.
+
+    Environment variables are the field names upper-cased with the prefix ``ERGOSAR_``
+    (``ERGOSAR_DATABASE_URL``, ``ERGOSAR_BROKER_URL``, ``ERGOSAR_DATA_DIR``, ``ERGOSAR_API_KEYS`` ...).
+    """
+
+    model_config = SettingsConfigDict(env_prefix="ERGOSAR_", extra="ignore")
+
+    data_dir: Path = Field(
+        default=Path(".ergosar"), description="artifact store root; the default SQLite file"
+    )
+    database_url: str | None = Field(
+        default=None, description="SQLAlchemy URL; a plain postgresql:// URL uses psycopg 3; default SQLite"
+    )
+    database_schema: str | None = Field(
+        default=None, description="PostgreSQL schema holding the tables (created if missing); default public"
+    )
+    broker_url: str | None = Field(default=None, description="redis://... to dispatch through Celery")
+    celery_queue: str = Field(default="ergosar", min_length=1, description="Celery queue the jobs go to")
+    workers: int | None = Field(
+        default=None, ge=1, le=256, description="local worker processes; default cores"
+    )
+    max_upload_bytes: int = Field(default=2 * 1024**3, ge=1, description="largest accepted raster upload")
+    raster_max_pixels: int = Field(
+        default=4_000_000_000, ge=1, description="width x height x bands budget of an uploaded raster"
+    )
+    api_keys: Annotated[list[str], NoDecode] = Field(
+        default_factory=list, description="comma-separated API keys; empty = no authentication"
+    )
+    heartbeat_interval_s: float = Field(default=1.0, gt=0, description="how often a running job beats")
+    stale_after_s: float = Field(default=15.0, gt=0, description="a running job silent this long is rerun")
+    max_attempts: int = Field(default=3, ge=1, description="runs of one job before it is failed")
+    cancel_grace_s: float = Field(
+        default=3.0, gt=0, description="a dismissed job that ignores the flag is killed"
+    )
+    reaper_interval_s: float = Field(default=2.0, gt=0, description="how often the API looks for stale jobs")
+    idle_poll_s: float = Field(
+        default=1.0, gt=0, description="local workers look for work at least this often"
+    )
+    enable_test_processes: bool = Field(default=False, description="expose the internal 'sleep' process")
+
+    @field_validator("api_keys", mode="before")
+    @classmethod
+    def _split_keys(cls, value: object) -> object:
+        if isinstance(value, str):
+            return [k.strip() for k in value.split(",") if k.strip()]
+        return value
+
+    @property
+    def worker_count(self) -> int:
+        """Number of local worker processes: the setting, else the number of usable cores."""
+        if self.workers is not None:
+            return self.workers
+        try:
+            return max(1, len(os.sched_getaffinity(0)))
+        except AttributeError:  # pragma: no cover - not Linux
+            return max(1, os.cpu_count() or 1)
+
+    @property
+    def sqlalchemy_url(self) -> str:
+        """The database URL SQLAlchemy gets: SQLite in ``data_dir`` by default, psycopg 3 for PostgreSQL."""
+        if not self.database_url:
+            return f"sqlite:///{(self.data_dir / 'ergosar.sqlite3').resolve()}"
+        url = self.database_url
+        for prefix in ("postgresql://", "postgres://", "postgresql+psycopg2://"):
+            if url.startswith(prefix):
+                return "postgresql+psycopg://" + url[len(prefix) :]
+        return url
+
+    @property
+    def distributed(self) -> bool:
+        """True when jobs go through Celery (a broker URL is set)."""
+        return bool(self.broker_url)
+
+
+@lru_cache(maxsize=1)
+def get_settings() -> Settings:
+    """Return the process-wide settings, read from the environment on first call."""
+    return Settings()

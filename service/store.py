@@ -1,0 +1,598 @@
+"""The job store: job and raster records in a SQL database through SQLAlchemy.
+
+SQLite (a file in the data directory) by default, PostgreSQL when ``ERGOSAR_DATABASE_URL`` names one. Every
+state change is one compare-and-set ``UPDATE`` in autocommit mode, so the same code is safe with many
+processes on one SQLite file (WAL, busy timeout) and with many machines on one PostgreSQL database.
+
+Delivery is at least once, completion exactly once: dispatching a job twice is harmless, because a worker
+must first *claim* the job, which succeeds for one worker only and hands it a fresh ``lease``; every later
+write (heartbeat, progress, results) is conditional on that lease and on the job still running. A job whose
+heartbeat has gone stale (its worker died) becomes claimable again, with its attempt counter increased.
+
+All times are naive UTC ``datetime`` objects in the database and timezone-aware UTC outside it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import uuid
+from collections.abc import Sequence
+from dataclasses import dataclass
+from datetime import UTC, datetime, timedelta
+from typing import Any
+
+import sqlalchemy as sa
+from sqlalchemy import event
+from sqlalchemy.engine import Engine
+from sqlalchemy.exc import IntegrityError
+
+ACCEPTED = "accepted"
+RUNNING = "running"
+SUCCESSFUL = "successful"
+FAILED = "failed"
+DISMISSED = "dismissed"
+STATUSES: tuple[str, ...] = (ACCEPTED, RUNNING, SUCCESSFUL, FAILED, DISMISSED)
+TERMINAL: frozenset[str] = frozenset({SUCCESSFUL, FAILED, DISMISSED})
+
+metadata = sa.MetaData()
+
+jobs_table = sa.Table(
+    "ergosar_jobs",
+    metadata,
+    sa.Column("id", sa.String(36), primary_key=True),
+    sa.Column("process_id", sa.String(64), nullable=False),
+    sa.Column("owner", sa.String(64), nullable=False, default=""),
+    sa.Column("status", sa.String(16), nullable=False),
+    sa.Column("progress", sa.Integer, nullable=False, default=0),
+    sa.Column("message", sa.Text, nullable=False, default=""),
+    sa.Column("created", sa.DateTime, nullable=False),
+    sa.Column("started", sa.DateTime, nullable=True),
+    sa.Column("finished", sa.DateTime, nullable=True),
+    sa.Column("updated", sa.DateTime, nullable=False),
+    sa.Column("heartbeat", sa.DateTime, nullable=True),
+    sa.Column("attempts", sa.Integer, nullable=False, default=0),
+    sa.Column("lease", sa.String(36), nullable=True),
+    sa.Column("worker", sa.String(255), nullable=True),
+    sa.Column("cancel_requested", sa.Boolean, nullable=False, default=False),
+    sa.Column("inputs", sa.JSON, nullable=False),
+    sa.Column("results", sa.JSON, nullable=True),
+    sa.Column("error", sa.JSON, nullable=True),
+    sa.Column("idempotency_key", sa.String(255), nullable=True),
+    sa.Column("request_hash", sa.String(64), nullable=True),
+    sa.UniqueConstraint("owner", "idempotency_key", name="uq_ergosar_jobs_idempotency"),
+    sa.Index("ix_ergosar_jobs_owner_created", "owner", "created"),
+    sa.Index("ix_ergosar_jobs_status", "status"),
+)
+
+rasters_table = sa.Table(
+    "ergosar_rasters",
+    metadata,
+    sa.Column("id", sa.String(36), primary_key=True),
+    sa.Column("owner", sa.String(64), nullable=False, default=""),
+    sa.Column("filename", sa.String(255), nullable=False),
+    sa.Column("size_bytes", sa.BigInteger, nullable=False),
+    sa.Column("info", sa.JSON, nullable=False),
+    sa.Column("created", sa.DateTime, nullable=False),
+)
+
+
+class IdempotencyConflictError(Exception):
+    """An ``Idempotency-Key`` was reused with a different request body."""
+
+
+def utcnow() -> datetime:
+    """Return the current time as a naive UTC datetime (the database representation)."""
+    return datetime.now(UTC).replace(tzinfo=None)
+
+
+def _aware(value: datetime | None) -> datetime | None:
+    if value is None:
+        return None
+    return value.replace(tzinfo=UTC) if value.tzinfo is None else value.astimezone(UTC)
+
+
+def request_hash(process_id: str, inputs: Any) -> str:
+    """Return a stable hash of an execution request (process and canonical JSON of the inputs)."""
+    blob = json.dumps({"process": process_id, "inputs": inputs}, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(blob.encode()).hexdigest()
+
+
+@dataclass(frozen=True)
+class JobRecord:
+    """One job as stored (times timezone-aware UTC)."""
+
+    id: str
+    process_id: str
+    owner: str
+    status: str
+    progress: int
+    message: str
+    created: datetime
+    started: datetime | None
+    finished: datetime | None
+    updated: datetime
+    heartbeat: datetime | None
+    attempts: int
+    lease: str | None
+    worker: str | None
+    cancel_requested: bool
+    inputs: dict[str, Any]
+    results: dict[str, Any] | None
+    error: dict[str, Any] | None
+    idempotency_key: str | None
+
+    @classmethod
+    def from_row(cls, row: sa.RowMapping) -> JobRecord:
+        """Build a record from a ``jobs`` row mapping."""
+        return cls(
+            id=row["id"],
+            process_id=row["process_id"],
+            owner=row["owner"],
+            status=row["status"],
+            progress=int(row["progress"]),
+            message=row["message"] or "",
+            created=_aware(row["created"]),  # type: ignore[arg-type]
+            started=_aware(row["started"]),
+            finished=_aware(row["finished"]),
+            updated=_aware(row["updated"]),  # type: ignore[arg-type]
+            heartbeat=_aware(row["heartbeat"]),
+            attempts=int(row["attempts"]),
+            lease=row["lease"],
+            worker=row["worker"],
+            cancel_requested=bool(row["cancel_requested"]),
+            inputs=row["inputs"],
+            results=row["results"],
+            error=row["error"],
+            idempotency_key=row["idempotency_key"],
+        )
+
+
+@dataclass(frozen=True)
+class RasterRecord:
+    """One uploaded raster: its id, owner, original file name, size and ``geo.RasterInfo.to_dict()``."""
+
+    id: str
+    owner: str
+    filename: str
+    size_bytes: int
+    info: dict[str, Any]
+    created: datetime
+
+
+_SUMMARY_COLUMNS = [c for c in jobs_table.c if c.name not in ("results",)]
+
+
+def _sqlite_pragmas(dbapi_connection: Any, _record: Any) -> None:
+    cursor = dbapi_connection.cursor()
+    cursor.execute("PRAGMA journal_mode=WAL")
+    cursor.execute("PRAGMA synchronous=NORMAL")
+    cursor.execute("PRAGMA busy_timeout=30000")
+    cursor.close()
+
+
+def make_engine(url: str, *, schema: str | None = None) -> Engine:
+    """Create an autocommit engine for ``url`` (SQLite gets WAL and a busy timeout).
+
+    Parameters
+    ----------
+    url
+        A SQLAlchemy URL (``sqlite:///...`` or ``postgresql+psycopg://...``).
+    schema
+        PostgreSQL schema for the tables (unqualified tables are translated into it).
+    """
+    kwargs: dict[str, Any] = {"isolation_level": "AUTOCOMMIT", "pool_pre_ping": True}
+    if url.startswith("sqlite"):
+        kwargs["connect_args"] = {"timeout": 30, "check_same_thread": False}
+    else:
+        kwargs.update(pool_size=10, max_overflow=40)
+    engine = sa.create_engine(url, **kwargs)
+    if url.startswith("sqlite"):
+        event.listen(engine, "connect", _sqlite_pragmas)
+    if schema:
+        engine = engine.execution_options(schema_translate_map={None: schema})
+    return engine
+
+
+class JobStore:
+    """Jobs and rasters in one SQL database.
+
+    Parameters
+    ----------
+    url
+        SQLAlchemy URL (see :attr:`service.settings.Settings.sqlalchemy_url`).
+    schema
+        Optional PostgreSQL schema, created by :meth:`create_tables` if missing.
+    """
+
+    def __init__(self, url: str, *, schema: str | None = None) -> None:
+        self.url = url
+        self.schema = schema
+        self.engine = make_engine(url, schema=schema)
+
+    # -- lifecycle --------------------------------------------------------------------------------------
+    def create_tables(self) -> None:
+        """Create the schema (PostgreSQL) and the tables if they do not exist."""
+        with self.engine.connect() as conn:
+            if self.schema and conn.dialect.name == "postgresql":
+                conn.execute(sa.text(f'CREATE SCHEMA IF NOT EXISTS "{self.schema}"'))
+            try:
+                metadata.create_all(conn)
+            except sa.exc.DBAPIError:  # another process created them at the same time
+                metadata.create_all(conn)
+
+    def ping(self) -> bool:
+        """Return True when the database answers a trivial query."""
+        try:
+            with self.engine.connect() as conn:
+                conn.execute(sa.select(sa.literal(1)))
+            return True
+        except sa.exc.SQLAlchemyError:
+            return False
+
+    def dispose(self) -> None:
+        """Close the connection pool."""
+        self.engine.dispose()
+
+    # -- jobs: API side ---------------------------------------------------------------------------------
+    def create_job(
+        self,
+        process_id: str,
+        inputs: dict[str, Any],
+        *,
+        owner: str = "",
+        idempotency_key: str | None = None,
+    ) -> tuple[JobRecord, bool]:
+        """Store a new accepted job; with an idempotency key return the earlier job for the same request.
+
+        Returns
+        -------
+        (job, created)
+            ``created`` is False when an earlier job with the same key and request was returned.
+
+        Raises
+        ------
+        IdempotencyConflictError
+            The key was used before for a different request.
+        """
+        digest = request_hash(process_id, inputs)
+        if idempotency_key is not None:
+            existing = self._by_idempotency_key(owner, idempotency_key)
+            if existing is not None:
+                return self._same_request(existing, digest), False
+        now = utcnow()
+        job_id = str(uuid.uuid4())
+        values = {
+            "id": job_id,
+            "process_id": process_id,
+            "owner": owner,
+            "status": ACCEPTED,
+            "progress": 0,
+            "message": "accepted, waiting for a worker",
+            "created": now,
+            "updated": now,
+            "attempts": 0,
+            "cancel_requested": False,
+            "inputs": inputs,
+            "idempotency_key": idempotency_key,
+            "request_hash": digest,
+        }
+        try:
+            with self.engine.connect() as conn:
+                conn.execute(jobs_table.insert().values(**values))
+        except IntegrityError:
+            if idempotency_key is None:
+                raise
+            existing = self._by_idempotency_key(owner, idempotency_key)
+            if existing is None:
+                raise
+            return self._same_request(existing, digest), False
+        job = self.get_job(job_id)
+        assert job is not None
+        return job, True
+
+    def _by_idempotency_key(self, owner: str, key: str) -> tuple[JobRecord, str | None] | None:
+        stmt = sa.select(jobs_table).where(jobs_table.c.owner == owner, jobs_table.c.idempotency_key == key)
+        with self.engine.connect() as conn:
+            row = conn.execute(stmt).mappings().first()
+        if row is None:
+            return None
+        return JobRecord.from_row(row), row["request_hash"]
+
+    @staticmethod
+    def _same_request(existing: tuple[JobRecord, str | None], digest: str) -> JobRecord:
+        job, old_digest = existing
+        if old_digest != digest:
+            raise IdempotencyConflictError(
+                f"Idempotency-Key {job.idempotency_key!r} was already used for a different request "
+                f"(job {job.id}); use a new key for a new request"
+            )
+        return job
+
+    def get_job(
+        self, job_id: str, *, owner: str | None = None, with_results: bool = True
+    ) -> JobRecord | None:
+        """Return a job, or None when it does not exist (or belongs to another owner)."""
+        cols = list(jobs_table.c) if with_results else _SUMMARY_COLUMNS
+        stmt = sa.select(*cols).where(jobs_table.c.id == job_id)
+        if owner is not None:
+            stmt = stmt.where(jobs_table.c.owner == owner)
+        with self.engine.connect() as conn:
+            row = conn.execute(stmt).mappings().first()
+        if row is None:
+            return None
+        data = dict(row)
+        data.setdefault("results", None)
+        return JobRecord.from_row(data)  # type: ignore[arg-type]
+
+    def list_jobs(
+        self,
+        *,
+        owner: str | None = None,
+        statuses: Sequence[str] | None = None,
+        process_ids: Sequence[str] | None = None,
+        limit: int = 10,
+        offset: int = 0,
+    ) -> tuple[list[JobRecord], int]:
+        """Return one page of jobs, newest first, and the total number matching the filters."""
+        conds = []
+        if owner is not None:
+            conds.append(jobs_table.c.owner == owner)
+        if statuses:
+            conds.append(jobs_table.c.status.in_(list(statuses)))
+        if process_ids:
+            conds.append(jobs_table.c.process_id.in_(list(process_ids)))
+        stmt = (
+            sa.select(*_SUMMARY_COLUMNS)
+            .where(*conds)
+            .order_by(jobs_table.c.created.desc(), jobs_table.c.id.desc())
+            .limit(limit)
+            .offset(offset)
+        )
+        count = sa.select(sa.func.count()).select_from(jobs_table).where(*conds)
+        with self.engine.connect() as conn:
+            rows = conn.execute(stmt).mappings().all()
+            total = int(conn.execute(count).scalar_one())
+        return [JobRecord.from_row({**r, "results": None}) for r in rows], total  # type: ignore[arg-type]
+
+    def dismiss(self, job_id: str, *, owner: str | None = None) -> JobRecord | None:
+        """Dismiss a job: an unfinished job becomes ``dismissed`` at once and its worker is told to stop.
+
+        A finished job keeps its status. Returns the job (None when it does not exist).
+        """
+        now = utcnow()
+        conds = [jobs_table.c.id == job_id, jobs_table.c.status.in_([ACCEPTED, RUNNING])]
+        if owner is not None:
+            conds.append(jobs_table.c.owner == owner)
+        stmt = (
+            jobs_table.update()
+            .where(*conds)
+            .values(
+                status=DISMISSED,
+                cancel_requested=True,
+                message="dismissed by the client",
+                finished=now,
+                updated=now,
+            )
+        )
+        with self.engine.connect() as conn:
+            conn.execute(stmt)
+        return self.get_job(job_id, owner=owner, with_results=False)
+
+    def pending_job_ids(self) -> list[str]:
+        """Return the ids of accepted jobs, oldest first (re-dispatched when the API starts)."""
+        stmt = (
+            sa.select(jobs_table.c.id).where(jobs_table.c.status == ACCEPTED).order_by(jobs_table.c.created)
+        )
+        with self.engine.connect() as conn:
+            return [r[0] for r in conn.execute(stmt)]
+
+    def reap_stale(self, *, stale_after_s: float, max_attempts: int) -> list[str]:
+        """Make running jobs whose heartbeat is older than ``stale_after_s`` runnable again.
+
+        Jobs that already used ``max_attempts`` runs are failed instead. Returns the ids put back to
+        ``accepted`` (the caller dispatches them again).
+        """
+        now = utcnow()
+        cutoff = now - timedelta(seconds=stale_after_s)
+        stale = sa.and_(jobs_table.c.status == RUNNING, jobs_table.c.heartbeat < cutoff)
+        with self.engine.connect() as conn:
+            self._fail_exhausted(conn, stale, max_attempts, now)
+            ids = [r[0] for r in conn.execute(sa.select(jobs_table.c.id).where(stale))]
+            requeued = []
+            for job_id in ids:
+                res = conn.execute(
+                    jobs_table.update()
+                    .where(jobs_table.c.id == job_id, stale)
+                    .values(
+                        status=ACCEPTED,
+                        lease=None,
+                        message="its worker stopped answering; queued to run again",
+                        updated=now,
+                    )
+                )
+                if res.rowcount == 1:
+                    requeued.append(job_id)
+        return requeued
+
+    @staticmethod
+    def _fail_exhausted(conn: sa.Connection, stale: Any, max_attempts: int, now: datetime) -> None:
+        conn.execute(
+            jobs_table.update()
+            .where(stale, jobs_table.c.attempts >= max_attempts)
+            .values(
+                status=FAILED,
+                lease=None,
+                finished=now,
+                updated=now,
+                message=f"the job was interrupted {max_attempts} times (worker lost); giving up",
+                error={
+                    "type": "https://ergosar.example/problems/worker-lost",
+                    "title": "Worker lost",
+                    "status": 500,
+                    "detail": f"the job's worker stopped answering {max_attempts} times",
+                },
+            )
+        )
+
+    # -- jobs: worker side ------------------------------------------------------------------------------
+    def _claimable(self, cutoff: datetime, max_attempts: int) -> Any:
+        return sa.or_(
+            jobs_table.c.status == ACCEPTED,
+            sa.and_(
+                jobs_table.c.status == RUNNING,
+                jobs_table.c.heartbeat < cutoff,
+                jobs_table.c.attempts < max_attempts,
+            ),
+        )
+
+    def claim(self, job_id: str, worker: str, *, stale_after_s: float, max_attempts: int) -> str | None:
+        """Try to take a job: returns a new lease, or None when the job is not (or no longer) runnable."""
+        now = utcnow()
+        cutoff = now - timedelta(seconds=stale_after_s)
+        lease = str(uuid.uuid4())
+        stmt = (
+            jobs_table.update()
+            .where(jobs_table.c.id == job_id, self._claimable(cutoff, max_attempts))
+            .values(
+                status=RUNNING,
+                lease=lease,
+                worker=worker,
+                attempts=jobs_table.c.attempts + 1,
+                heartbeat=now,
+                started=sa.func.coalesce(jobs_table.c.started, now),
+                updated=now,
+                message="running",
+            )
+        )
+        with self.engine.connect() as conn:
+            res = conn.execute(stmt)
+        return lease if res.rowcount == 1 else None
+
+    def claim_next(self, worker: str, *, stale_after_s: float, max_attempts: int) -> tuple[str, str] | None:
+        """Claim the oldest runnable job (accepted, or running with a stale heartbeat).
+
+        Returns ``(job_id, lease)`` or None when there is nothing to do.
+        """
+        now = utcnow()
+        cutoff = now - timedelta(seconds=stale_after_s)
+        stale = sa.and_(jobs_table.c.status == RUNNING, jobs_table.c.heartbeat < cutoff)
+        stmt = (
+            sa.select(jobs_table.c.id)
+            .where(self._claimable(cutoff, max_attempts))
+            .order_by(jobs_table.c.created)
+            .limit(8)
+        )
+        with self.engine.connect() as conn:
+            self._fail_exhausted(conn, stale, max_attempts, now)
+            ids = [r[0] for r in conn.execute(stmt)]
+        for job_id in ids:
+            lease = self.claim(job_id, worker, stale_after_s=stale_after_s, max_attempts=max_attempts)
+            if lease is not None:
+                return job_id, lease
+        return None
+
+    def _owned(self, job_id: str, lease: str) -> Any:
+        return sa.and_(jobs_table.c.id == job_id, jobs_table.c.lease == lease, jobs_table.c.status == RUNNING)
+
+    def beat(
+        self, job_id: str, lease: str, *, progress: int | None = None, message: str | None = None
+    ) -> bool:
+        """Record a heartbeat (and progress); False when the lease is lost (dismissed or taken over)."""
+        now = utcnow()
+        values: dict[str, Any] = {"heartbeat": now, "updated": now}
+        if progress is not None:
+            values["progress"] = max(0, min(100, int(progress)))
+        if message is not None:
+            values["message"] = message[:2000]
+        with self.engine.connect() as conn:
+            res = conn.execute(jobs_table.update().where(self._owned(job_id, lease)).values(**values))
+        return res.rowcount == 1
+
+    def complete(self, job_id: str, lease: str, results: dict[str, Any], *, message: str = "") -> bool:
+        """Store the results and mark the job successful; False (nothing written) if the lease was lost."""
+        now = utcnow()
+        stmt = (
+            jobs_table.update()
+            .where(self._owned(job_id, lease))
+            .values(
+                status=SUCCESSFUL,
+                progress=100,
+                results=results,
+                message=message or "done",
+                finished=now,
+                updated=now,
+                heartbeat=now,
+            )
+        )
+        with self.engine.connect() as conn:
+            res = conn.execute(stmt)
+        return res.rowcount == 1
+
+    def fail(self, job_id: str, lease: str, error: dict[str, Any], *, message: str) -> bool:
+        """Mark the job failed with a user-safe problem document; False if the lease was lost."""
+        now = utcnow()
+        stmt = (
+            jobs_table.update()
+            .where(self._owned(job_id, lease))
+            .values(status=FAILED, error=error, message=message[:2000], finished=now, updated=now)
+        )
+        with self.engine.connect() as conn:
+            res = conn.execute(stmt)
+        return res.rowcount == 1
+
+    def release(self, job_id: str, lease: str, *, message: str) -> bool:
+        """Give a claimed job back (e.g. the worker is shutting down): it becomes accepted again."""
+        now = utcnow()
+        stmt = (
+            jobs_table.update()
+            .where(self._owned(job_id, lease))
+            .values(status=ACCEPTED, lease=None, message=message, updated=now)
+        )
+        with self.engine.connect() as conn:
+            res = conn.execute(stmt)
+        return res.rowcount == 1
+
+    # -- rasters ----------------------------------------------------------------------------------------
+    def add_raster(
+        self, raster_id: str, *, owner: str, filename: str, size_bytes: int, info: dict[str, Any]
+    ) -> None:
+        """Record an uploaded, validated raster."""
+        with self.engine.connect() as conn:
+            conn.execute(
+                rasters_table.insert().values(
+                    id=raster_id,
+                    owner=owner,
+                    filename=filename,
+                    size_bytes=size_bytes,
+                    info=info,
+                    created=utcnow(),
+                )
+            )
+
+    def get_raster(self, raster_id: str, *, owner: str | None = None) -> RasterRecord | None:
+        """Return a raster record, or None when it does not exist (or belongs to another owner)."""
+        stmt = sa.select(rasters_table).where(rasters_table.c.id == raster_id)
+        if owner is not None:
+            stmt = stmt.where(rasters_table.c.owner == owner)
+        with self.engine.connect() as conn:
+            row = conn.execute(stmt).mappings().first()
+        if row is None:
+            return None
+        return RasterRecord(
+            id=row["id"],
+            owner=row["owner"],
+            filename=row["filename"],
+            size_bytes=int(row["size_bytes"]),
+            info=row["info"],
+            created=_aware(row["created"]),  # type: ignore[arg-type]
+        )
+
+    def delete_raster(self, raster_id: str, *, owner: str | None = None) -> bool:
+        """Delete a raster record; False when there was none."""
+        stmt = rasters_table.delete().where(rasters_table.c.id == raster_id)
+        if owner is not None:
+            stmt = stmt.where(rasters_table.c.owner == owner)
+        with self.engine.connect() as conn:
+            res = conn.execute(stmt)
+        return res.rowcount == 1

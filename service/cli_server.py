@@ -1,0 +1,84 @@
+"""``ergosar serve`` (the API with its embedded workers) and ``ergosar worker`` (a Celery worker)."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import socket
+from typing import Any
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``serve`` and ``worker`` sub-commands."""
+    serve = subparsers.add_parser("serve", help="run the HTTP API (OGC API - Processes)")
+    serve.add_argument("--host", default="127.0.0.1")
+    serve.add_argument("--port", type=int, default=8000)
+    serve.add_argument("--log-level", default="info", choices=["critical", "error", "warning", "info", "debug"])
+    serve.set_defaults(func=_serve)
+
+    worker = subparsers.add_parser("worker", help="run a Celery worker (distributed mode, ERGOSAR_BROKER_URL)")
+    worker.add_argument("--concurrency", type=int, default=None, help="job processes (default: ERGOSAR_WORKERS)")
+    worker.add_argument("--hostname", default=None, help="Celery node name (default ergosar@<host>-<pid>)")
+    worker.add_argument("--log-level", default="info")
+    worker.set_defaults(func=_worker)
+
+
+def _serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from service.app import create_app
+    from service.settings import get_settings
+
+    logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    app = create_app(get_settings())
+    uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level, timeout_graceful_shutdown=15)
+    return 0
+
+
+def _worker(args: argparse.Namespace) -> int:
+    from service.celery_app import make_celery
+    from service.dispatch import limit_blas_threads
+    from service.settings import get_settings
+
+    settings = get_settings()
+    if not settings.broker_url:
+        print("ergosar worker needs ERGOSAR_BROKER_URL (e.g. redis://127.0.0.1:6379/0)")
+        return 2
+    limit_blas_threads()
+    logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    from service.store import JobStore
+
+    JobStore(settings.sqlalchemy_url, schema=settings.database_schema).create_tables()
+    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    app = make_celery(settings)
+    concurrency = args.concurrency or settings.worker_count
+    hostname = args.hostname or f"ergosar@{socket.gethostname()}-{os.getpid()}"
+    app.worker_main(
+        [
+            "worker",
+            f"--loglevel={args.log_level.upper()}",
+            f"--concurrency={concurrency}",
+            f"--hostname={hostname}",
+            "-Q",
+            settings.celery_queue,
+            "--without-gossip",
+            "--without-mingle",
+            "--without-heartbeat",
+        ]
+    )
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``serve`` or ``worker`` without the rest of the ``ergosar`` command line."""
+    parser = argparse.ArgumentParser(prog="ergosar")
+    sub = parser.add_subparsers(dest="command", required=True)
+    register(sub)
+    args = parser.parse_args(argv)
+    code: int = args.func(args)
+    return code
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -49,6 +49,9 @@ def _worker(args: argparse.Namespace) -> int:
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     from service.store import JobStore
 
+    from service.local_worker import preload
+
+    preload()
     JobStore(settings.sqlalchemy_url, schema=settings.database_schema).create_tables()
     settings.data_dir.mkdir(parents=True, exist_ok=True)
     app = make_celery(settings)

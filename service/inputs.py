@@ -150,6 +150,8 @@ class PlanOptions(_Model):
     planning_grid: int | None = Field(default=None, ge=8, le=1024, description="cells along the longer side")
     damage_weights: dict[str, float] | None = Field(default=None, description="damage class -> weight")
     smoothing_m: float | None = Field(default=None, ge=0, description="Gaussian smoothing of the map, metres")
+    background_weight: float | None = Field(default=None, ge=0, description="weight everywhere on the footprint")
+    label_property: str | None = Field(default=None, max_length=64, description="damage label property name")
     n_coefficients: int = Field(default=10, ge=2, le=64, description="cosine coefficients per axis")
     max_iterations: int | None = Field(default=None, ge=1, le=100_000)
     levels: int | None = Field(default=None, ge=1, le=6)

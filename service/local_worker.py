@@ -21,6 +21,15 @@ from service.settings import Settings
 logger = logging.getLogger("ergosar.worker")
 
 
+def preload() -> None:
+    """Import the heavy layers once, before the first job (and before any heartbeat thread exists)."""
+    try:
+        import geo  # noqa: F401
+        import planner  # noqa: F401
+    except ImportError:  # pragma: no cover - a layer is missing: jobs that need it fail with a problem
+        logger.warning("geo or planner cannot be imported", exc_info=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the worker loop until SIGTERM or the API goes away."""
     args = sys.argv[1:] if argv is None else argv
@@ -31,6 +40,7 @@ def main(argv: list[str] | None = None) -> int:
         level=logging.INFO, format=f"%(asctime)s worker-{index} %(levelname)s %(name)s: %(message)s"
     )
     settings = Settings.model_validate_json(os.environ[SETTINGS_ENV])
+    preload()
     from service.jobs import run_job, worker_name
     from service.store import JobStore
 

@@ -66,12 +66,32 @@ class Process:
     work: Callable[[JobContext, Any], dict[str, Any]]
     version: str = "1.0.0"
 
-    def validate_inputs(self, inputs: dict[str, Any]) -> BaseModel:
-        """Validate execution inputs; raises a 422 service error naming the field (``inputs.<name>``)."""
+    def validate_inputs(self, inputs: dict[str, Any], settings: Settings) -> BaseModel:
+        """Validate execution inputs; raises a 422 service error naming the field (``inputs.<name>``).
+
+        Beyond the input models, the options are checked by ``geo.SceneOptions`` and every team entry by
+        the planner's ``AgentType``, so a job is only accepted when the layers will take its inputs.
+        """
         try:
-            return self.inputs_model.model_validate(inputs)
+            model = self.inputs_model.model_validate(inputs)
         except ValidationError as exc:
             raise invalid_input(exc, "inputs") from exc
+        options = getattr(model, "options", None)
+        if options is not None and hasattr(options, "planning_grid"):
+            try:
+                _scene_options(options, settings)
+            except ValidationError as exc:
+                raise invalid_input(exc, "inputs.options") from exc
+        team = getattr(model, "team", None)
+        if team:
+            from planner.spec import AgentType
+
+            for i, entry in enumerate(team):
+                try:
+                    AgentType.model_validate(entry.to_problem_dict())
+                except ValidationError as exc:
+                    raise invalid_input(exc, f"inputs.team.{i}") from exc
+        return model
 
     def run(self, ctx: JobContext, inputs: dict[str, Any]) -> dict[str, Any]:
         """Validate the stored inputs again and do the work."""
@@ -121,22 +141,20 @@ _METRICS_SCHEMA = {
 # -- the work ---------------------------------------------------------------------------------------------
 
 
-def _scene_options(options: Any) -> Any:
-    """Build ``geo.SceneOptions`` from the options that were set (names as geo spells them)."""
+def _scene_options(options: Any, settings: Settings | None = None) -> Any:
+    """Build ``geo.SceneOptions`` from the options that were set (raises pydantic ``ValidationError``)."""
     import geo
 
     wanted = {
-        "planning_grid": options.planning_grid,
+        "grid": options.planning_grid,
         "damage_weights": options.damage_weights,
+        "background_weight": options.background_weight,
         "smoothing_m": options.smoothing_m,
+        "label_property": options.label_property,
     }
-    cls = geo.SceneOptions
-    if dataclasses.is_dataclass(cls):
-        known = {f.name for f in dataclasses.fields(cls)}
-    else:
-        known = set(getattr(cls, "model_fields", {}))
-    kwargs = {k: v for k, v in wanted.items() if v is not None and k in known}
-    return cls(**kwargs)
+    if settings is not None:
+        wanted["max_pixels"] = settings.raster_max_pixels
+    return geo.SceneOptions(**{k: v for k, v in wanted.items() if v is not None})
 
 
 def _raster_path(ctx: JobContext, ref: Any) -> Path:
@@ -156,7 +174,7 @@ def _build_scene(ctx: JobContext, inputs: Any, team_names: list[str]) -> Any:
         damage=inputs.damage,
         start_zones=start_zones,
         team_names=team_names,
-        options=_scene_options(inputs.options),
+        options=_scene_options(inputs.options, ctx.settings),
     )
     ctx.progress(0.12, "information map ready")
     job_dir = ctx.artifacts.job_dir(ctx.job.id, create=True)
@@ -170,7 +188,7 @@ def _run_information_map(ctx: JobContext, inputs: InformationMapInputs) -> dict[
     return {
         "domain": {"width_m": float(width), "height_m": float(height)},
         "georeference": to_jsonable(scene.georef),
-        "candidates": to_jsonable(scene.candidates),
+        "candidates": to_jsonable(scene.candidates_geojson()),
         "report": to_jsonable(scene.report),
         "artifacts": {"information_map": INFORMATION_MAP_FILE},
         "_message": _report_message(scene.report),
@@ -206,12 +224,8 @@ def _run_plan_search(ctx: JobContext, inputs: PlanSearchInputs) -> dict[str, Any
         seed=inputs.seed,
         n_coefficients=inputs.options.n_coefficients,
         starts=starts,
+        options=inputs.options.solver_options(),
     )
-    solver = inputs.options.solver_options()
-    if solver:
-        data = spec.model_dump()
-        data["options"] = {**data.get("options", {}), **solver}
-        spec = planner.ProblemSpec.model_validate(data)
     ctx.check()
     baseline = inputs.options.baseline and inputs.method != "single_random"
     hi = 0.75 if baseline else 0.92
@@ -234,7 +248,7 @@ def _run_plan_search(ctx: JobContext, inputs: PlanSearchInputs) -> dict[str, Any
             raise StopIteration
         metric_random = float(base.ergodic_metric) if base.status != "failed" else None
     ctx.progress(0.93, "evaluating coverage")
-    coverage = planner.evaluate_plan(spec, result)
+    coverage = planner.evaluate_plan(spec, result).to_dict()
     ctx.progress(0.96, "georeferencing the trajectories")
     out = geo.plan_to_geojson(scene, spec, result)
     width, height = scene.domain
@@ -256,7 +270,8 @@ def _run_plan_search(ctx: JobContext, inputs: PlanSearchInputs) -> dict[str, Any
         },
         "report": to_jsonable(scene.report),
         "artifacts": {"information_map": INFORMATION_MAP_FILE},
-        "_message": f"{result.status}: ergodic metric {float(result.ergodic_metric):.4g}",
+        "_message": f"{result.status}: ergodic metric {float(result.ergodic_metric):.4g}; "
+        + _report_message(scene.report),
     }
 
 

@@ -101,7 +101,7 @@ def execute_process(
     p = get_process(process_id, settings)
     if body.response == "raw":
         raise invalid_field("response", "only 'document' responses are offered")
-    inputs = p.validate_inputs(body.inputs)
+    inputs = p.validate_inputs(body.inputs, settings)
     check_references(inputs, store, owner)
     stored = inputs.model_dump(mode="json", exclude_unset=False)
     job, created = store.create_job(p.id, stored, owner=owner, idempotency_key=idempotency_key)

@@ -1,0 +1,161 @@
+"""The job store: idempotency, claims and leases, heartbeats, the stale-job reaper, on SQLite and PostgreSQL."""
+
+from __future__ import annotations
+
+import threading
+import uuid
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+import sqlalchemy as sa
+
+from service.settings import Settings
+from service.store import ACCEPTED, DISMISSED, FAILED, RUNNING, SUCCESSFUL, IdempotencyConflictError, JobStore, jobs_table
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def store(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[JobStore]:
+    if request.param == "sqlite":
+        s = JobStore(Settings(data_dir=tmp_path).sqlalchemy_url)
+    else:
+        url = request.getfixturevalue("pg_database")
+        schema = f"t_{uuid.uuid4().hex[:10]}"
+        s = JobStore(Settings(database_url=url).sqlalchemy_url, schema=schema)
+    s.create_tables()
+    yield s
+    s.dispose()
+
+
+def _age_heartbeat(store: JobStore, job_id: str, seconds: float) -> None:
+    """Move a job's heartbeat into the past (as if its worker had died ``seconds`` ago)."""
+    from datetime import timedelta
+
+    from service.store import utcnow
+
+    with store.engine.connect() as conn:
+        conn.execute(
+            jobs_table.update().where(jobs_table.c.id == job_id).values(heartbeat=utcnow() - timedelta(seconds=seconds))
+        )
+
+
+def test_create_and_idempotency(store: JobStore) -> None:
+    a, created = store.create_job("sleep", {"seconds": 1}, owner="o", idempotency_key="k1")
+    assert created and a.status == ACCEPTED
+    b, created2 = store.create_job("sleep", {"seconds": 1}, owner="o", idempotency_key="k1")
+    assert not created2 and b.id == a.id
+    other, created3 = store.create_job("sleep", {"seconds": 1}, owner="someone-else", idempotency_key="k1")
+    assert created3 and other.id != a.id  # keys are per owner
+    with pytest.raises(IdempotencyConflictError):
+        store.create_job("sleep", {"seconds": 2}, owner="o", idempotency_key="k1")
+
+
+def test_concurrent_idempotent_creates_make_one_job(store: JobStore) -> None:
+    ids: list[str] = []
+    lock = threading.Lock()
+
+    def _create() -> None:
+        job, _ = store.create_job("sleep", {"seconds": 1}, owner="", idempotency_key="same")
+        with lock:
+            ids.append(job.id)
+
+    threads = [threading.Thread(target=_create) for _ in range(8)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert len(set(ids)) == 1
+
+
+def test_claim_is_exclusive_and_completion_needs_the_lease(store: JobStore) -> None:
+    job, _ = store.create_job("sleep", {}, owner="")
+    lease = store.claim(job.id, "w1", stale_after_s=30, max_attempts=3)
+    assert lease is not None
+    assert store.claim(job.id, "w2", stale_after_s=30, max_attempts=3) is None
+    assert store.beat(job.id, lease, progress=40, message="half")
+    assert not store.complete(job.id, "not-the-lease", {"x": 1})
+    assert store.complete(job.id, lease, {"x": 1})
+    assert not store.complete(job.id, lease, {"x": 2}), "a job completes once"
+    done = store.get_job(job.id)
+    assert done is not None and done.status == SUCCESSFUL and done.results == {"x": 1} and done.progress == 100
+
+
+def test_stale_job_is_claimed_again_and_the_zombie_cannot_finish(store: JobStore) -> None:
+    job, _ = store.create_job("sleep", {}, owner="")
+    first = store.claim(job.id, "w1", stale_after_s=30, max_attempts=3)
+    assert first is not None
+    _age_heartbeat(store, job.id, 60)
+    claimed = store.claim_next("w2", stale_after_s=30, max_attempts=3)
+    assert claimed is not None and claimed[0] == job.id
+    second = claimed[1]
+    assert not store.beat(job.id, first), "the old worker lost its lease"
+    assert not store.complete(job.id, first, {"by": "w1"})
+    assert store.complete(job.id, second, {"by": "w2"})
+    rec = store.get_job(job.id)
+    assert rec is not None and rec.attempts == 2 and rec.results == {"by": "w2"}
+
+
+def test_reaper_requeues_then_fails_after_max_attempts(store: JobStore) -> None:
+    job, _ = store.create_job("sleep", {}, owner="")
+    for attempt in range(1, 3):
+        lease = store.claim(job.id, "w", stale_after_s=30, max_attempts=2)
+        assert lease is not None, attempt
+        _age_heartbeat(store, job.id, 60)
+        requeued = store.reap_stale(stale_after_s=30, max_attempts=2)
+        if attempt == 1:
+            assert requeued == [job.id]
+            rec = store.get_job(job.id)
+            assert rec is not None and rec.status == ACCEPTED
+    rec = store.get_job(job.id)
+    assert rec is not None and rec.status == FAILED and rec.error is not None
+    assert "interrupted" in rec.message
+
+
+def test_dismiss_takes_the_lease_away(store: JobStore) -> None:
+    job, _ = store.create_job("sleep", {}, owner="a")
+    lease = store.claim(job.id, "w", stale_after_s=30, max_attempts=3)
+    assert lease is not None
+    assert store.dismiss(job.id, owner="b") is None, "another owner cannot see it"
+    rec = store.dismiss(job.id, owner="a")
+    assert rec is not None and rec.status == DISMISSED and rec.cancel_requested
+    assert not store.beat(job.id, lease)
+    assert not store.complete(job.id, lease, {})
+    assert store.claim(job.id, "w2", stale_after_s=0, max_attempts=3) is None
+
+
+def test_list_is_filtered_paged_and_newest_first(store: JobStore) -> None:
+    ids = [store.create_job("sleep" if i % 2 else "plan-search", {"i": i}, owner="me")[0].id for i in range(5)]
+    store.create_job("sleep", {}, owner="not-me")
+    page, total = store.list_jobs(owner="me", limit=2)
+    assert total == 5 and [j.id for j in page] == ids[::-1][:2]
+    page2, _ = store.list_jobs(owner="me", limit=2, offset=2)
+    assert [j.id for j in page2] == ids[::-1][2:4]
+    sleeps, n = store.list_jobs(owner="me", process_ids=["sleep"])
+    assert n == 2 and all(j.process_id == "sleep" for j in sleeps)
+    lease = store.claim(ids[0], "w", stale_after_s=30, max_attempts=3)
+    assert lease
+    running, n = store.list_jobs(owner="me", statuses=[RUNNING])
+    assert n == 1 and running[0].id == ids[0]
+
+
+def test_postgres_url_is_rewritten_to_psycopg() -> None:
+    s = Settings(database_url="postgresql://user@db.example/ergosar")
+    assert s.sqlalchemy_url == "postgresql+psycopg://user@db.example/ergosar"
+    assert sa.engine.make_url(s.sqlalchemy_url).get_driver_name() == "psycopg"
+    assert Settings(database_url="postgres://u@h/d").sqlalchemy_url.startswith("postgresql+psycopg://")
+    assert Settings(data_dir=Path("/x/y")).sqlalchemy_url == "sqlite:////x/y/ergosar.sqlite3"
+
+
+def test_settings_from_environment(monkeypatch: pytest.MonkeyPatch) -> None:
+    from service.settings import get_settings
+
+    get_settings.cache_clear()
+    monkeypatch.setenv("ERGOSAR_API_KEYS", "alpha, beta,")
+    monkeypatch.setenv("ERGOSAR_WORKERS", "3")
+    monkeypatch.setenv("ERGOSAR_BROKER_URL", "redis://127.0.0.1:6379/5")
+    try:
+        s = get_settings()
+        assert s.api_keys == ["alpha", "beta"] and s.worker_count == 3 and s.distributed
+        assert get_settings() is s
+    finally:
+        get_settings.cache_clear()

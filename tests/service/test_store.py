@@ -11,7 +11,16 @@ import pytest
 import sqlalchemy as sa
 
 from service.settings import Settings
-from service.store import ACCEPTED, DISMISSED, FAILED, RUNNING, SUCCESSFUL, IdempotencyConflictError, JobStore, jobs_table
+from service.store import (
+    ACCEPTED,
+    DISMISSED,
+    FAILED,
+    RUNNING,
+    SUCCESSFUL,
+    IdempotencyConflictError,
+    JobStore,
+    jobs_table,
+)
 
 
 @pytest.fixture(params=["sqlite", "postgresql"])

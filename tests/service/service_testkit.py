@@ -79,6 +79,7 @@ class Proc:
         except ProcessLookupError:
             pass
         self.popen.wait(timeout=10)
+        self._fh.close()
 
     def stop(self, timeout: float = 20) -> None:
         """SIGTERM, then SIGKILL the group if it does not end."""
@@ -89,7 +90,6 @@ class Proc:
             except subprocess.TimeoutExpired:
                 pass
         self.kill()
-        self._fh.close()
 
     def tail(self, n: int = 60) -> str:
         return "\n".join(self.log.read_text(errors="replace").splitlines()[-n:])

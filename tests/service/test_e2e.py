@@ -1,0 +1,230 @@
+"""End to end against live servers in both modes, with the real geo and planner on the real orthophoto.
+
+embedded: ``ergosar serve`` with SQLite and its local worker pool (no API keys).
+distributed: ``ergosar serve`` + two ``ergosar worker`` processes, PostgreSQL (a fresh database and schema)
+and Redis (a fresh queue), with API keys on.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import uuid
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+import numpy as np
+import pytest
+import rasterio
+import shapely
+from pyproj import Transformer
+from service_testkit import (
+    ORTHOPHOTO,
+    TERMINAL,
+    Server,
+    Worker,
+    base_env,
+    scene_inputs,
+    upload,
+    wait_status,
+    wait_until,
+)
+
+from service.settings import Settings
+from service.store import JobStore
+
+pytestmark = [pytest.mark.e2e, pytest.mark.slow]
+KEY = "e2e-secret-key"
+
+
+class Deployment:
+    """A running service in one mode: the API server, and in distributed mode its Celery workers."""
+
+    def __init__(self, mode: str, workdir: Path, env: dict[str, str], key: str | None) -> None:
+        self.mode = mode
+        self.workdir = workdir
+        self.env = env
+        self.key = key
+        self.server = Server(env, workdir)
+        self.workers: list[Worker] = []
+
+    def start(self) -> Deployment:
+        if self.mode == "distributed":
+            self.workers = [Worker(self.env, self.workdir, f"w{i}") for i in range(2)]
+        self.server.start()
+        return self
+
+    def stop(self) -> None:
+        self.server.stop()
+        for w in self.workers:
+            w.stop()
+
+    def client(self) -> httpx.Client:
+        return self.server.client(self.key)
+
+    def store(self) -> JobStore:
+        settings = Settings(
+            data_dir=Path(self.env["ERGOSAR_DATA_DIR"]),
+            database_url=self.env.get("ERGOSAR_DATABASE_URL"),
+            database_schema=self.env.get("ERGOSAR_DATABASE_SCHEMA"),
+        )
+        return JobStore(settings.sqlalchemy_url, schema=settings.database_schema)
+
+    def worker_pid(self, job_id: str) -> int:
+        store = self.store()
+        try:
+            job = store.get_job(job_id)
+            assert job is not None and job.worker
+            return int(job.worker.rsplit(":", 1)[1])
+        finally:
+            store.dispose()
+
+
+@pytest.fixture(scope="module", params=["embedded", "distributed"])
+def deployment(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Deployment]:
+    wd = tmp_path_factory.mktemp(request.param)
+    extra = {"ERGOSAR_DATA_DIR": str(wd / "data"), "ERGOSAR_WORKERS": "2"}
+    key = None
+    if request.param == "distributed":
+        extra.update(
+            {
+                "ERGOSAR_DATABASE_URL": request.getfixturevalue("pg_database"),
+                "ERGOSAR_DATABASE_SCHEMA": f"e2e_{uuid.uuid4().hex[:8]}",
+                "ERGOSAR_BROKER_URL": request.getfixturevalue("redis_url"),
+                "ERGOSAR_CELERY_QUEUE": f"ergosar-test-{uuid.uuid4().hex[:8]}",
+                "ERGOSAR_API_KEYS": KEY,
+            }
+        )
+        key = KEY
+    dep = Deployment(request.param, wd, base_env(extra), key).start()
+    yield dep
+    dep.stop()
+
+
+@pytest.fixture(scope="module")
+def raster(deployment: Deployment) -> dict[str, Any]:
+    with deployment.client() as c:
+        return upload(c, ORTHOPHOTO)
+
+
+def _execute(c: httpx.Client, inputs: dict[str, Any], process: str = "plan-search", **headers: str) -> dict[str, Any]:
+    r = c.post(f"/processes/{process}/execution", json={"inputs": inputs}, headers=headers)
+    assert r.status_code == 201, r.text
+    doc: dict[str, Any] = r.json()
+    return doc
+
+
+def _long_inputs(raster: dict[str, Any]) -> dict[str, Any]:
+    """A plan-search that takes several seconds (default screening) on this machine."""
+    inputs = scene_inputs(raster["bounds_wgs84"], f"/rasters/{raster['id']}")
+    inputs["options"] = {"planning_grid": 32, "n_coefficients": 8, "max_iterations": 60}
+    inputs["horizon_s"] = 100
+    return inputs
+
+
+def _footprint_checker() -> Any:
+    """Return f(lonlat array) -> bool array: is each position on valid imagery (alpha > 0)?"""
+    with rasterio.open(ORTHOPHOTO) as ds:
+        alpha = ds.read(4) > 0
+        transform = ds.transform
+        crs = ds.crs.to_string()
+    to_crs = Transformer.from_crs("EPSG:4326", crs, always_xy=True)
+
+    def inside(lonlat: np.ndarray) -> np.ndarray:
+        x, y = to_crs.transform(lonlat[:, 0], lonlat[:, 1])
+        rows, cols = rasterio.transform.rowcol(transform, x, y)
+        rows, cols = np.asarray(rows), np.asarray(cols)
+        ok = (rows >= 0) & (rows < alpha.shape[0]) & (cols >= 0) & (cols < alpha.shape[1])
+        out = np.zeros(len(rows), dtype=bool)
+        out[ok] = alpha[rows[ok], cols[ok]]
+        return out
+
+    return inside
+
+
+def test_plan_search_end_to_end(deployment: Deployment, raster: dict[str, Any]) -> None:
+    inputs = scene_inputs(raster["bounds_wgs84"], f"/rasters/{raster['id']}")
+    with deployment.client() as c:
+        job = _execute(c, inputs, Prefer="respond-async")
+        done = wait_status(c, job["jobID"], TERMINAL, 120)
+        assert done["status"] == "successful", done
+        res = c.get(f"/jobs/{job['jobID']}/results").json()
+        tif = c.get(res["information_map"]["href"])
+        assert tif.status_code == 200 and tif.content[:4] in (b"II*\x00", b"MM\x00*")
+    zones = {
+        f["properties"]["name"]: (set(f["properties"]["robot_types"]), shapely.geometry.shape(f["geometry"]))
+        for f in inputs["start_zones"]["features"]
+    }
+    starts = res["starts"]["features"]
+    assert len(starts) == 3 and {f["properties"]["robot_type"] for f in starts} == {"uav", "ugv"}
+    for f in starts:
+        types, zone = zones[f["properties"]["start_zone"]]
+        assert f["properties"]["robot_type"] in types
+        assert zone.buffer(1e-7).contains(shapely.geometry.shape(f["geometry"])), f
+    inside = _footprint_checker()
+    trajectories = res["trajectories"]["features"]
+    assert len(trajectories) == 3
+    for f in trajectories:
+        assert f["geometry"]["type"] == "LineString"
+        coords = np.asarray(f["geometry"]["coordinates"])
+        assert coords.shape == (61, 2) and len(f["properties"]["t_s"]) == 61
+        assert inside(coords).all(), f"{f['properties']['robot_type']} leaves the imagery footprint"
+    metrics = res["metrics"]
+    assert metrics["ergodic_metric"] > 0 and metrics["ergodic_metric_single_random"] > 0
+    cov = metrics["coverage"]["coverage"]
+    assert cov == sorted(cov) and 0 < cov[-1] <= 1
+
+
+def test_idempotent_resubmission(deployment: Deployment, raster: dict[str, Any]) -> None:
+    inputs = scene_inputs(raster["bounds_wgs84"], f"/rasters/{raster['id']}")
+    key = f"idem-{uuid.uuid4().hex}"
+    with deployment.client() as c:
+        a = _execute(c, inputs, **{"Idempotency-Key": key})
+        b = _execute(c, inputs, **{"Idempotency-Key": key})
+        assert a["jobID"] == b["jobID"]
+        wait_status(c, a["jobID"], {"successful"}, 120)
+        assert _execute(c, inputs, **{"Idempotency-Key": key})["jobID"] == a["jobID"]
+        listed = c.get("/jobs", params={"limit": 1000}).json()["jobs"]
+        assert sum(j["jobID"] == a["jobID"] for j in listed) == 1
+
+
+def test_dismiss_a_running_plan(deployment: Deployment, raster: dict[str, Any]) -> None:
+    with deployment.client() as c:
+        job = _execute(c, _long_inputs(raster))
+        wait_until(lambda: c.get(f"/jobs/{job['jobID']}").json()["progress"] > 12, 60, "planning to start")
+        r = c.delete(f"/jobs/{job['jobID']}")
+        assert r.status_code == 200 and r.json()["status"] == "dismissed"
+        # both workers are free again within a couple of seconds: two quick jobs finish right away
+        quick = [_execute(c, {"seconds": 0}, process="sleep")["jobID"] for _ in range(2)]
+        for q in quick:
+            wait_status(c, q, {"successful"}, 15)
+        final = c.get(f"/jobs/{job['jobID']}").json()
+        assert final["status"] == "dismissed"
+        assert c.get(f"/jobs/{job['jobID']}/results").status_code == 404
+
+
+def test_sigkill_a_worker_mid_job(deployment: Deployment, raster: dict[str, Any]) -> None:
+    with deployment.client() as c:
+        job = _execute(c, _long_inputs(raster))
+        wait_until(lambda: c.get(f"/jobs/{job['jobID']}").json()["progress"] > 12, 60, "planning to start")
+        pid = deployment.worker_pid(job["jobID"])
+        os.kill(pid, signal.SIGKILL)
+        done = wait_status(c, job["jobID"], TERMINAL, 180)
+        assert done["status"] == "successful", done
+        assert done["attempts"] == 2
+        assert c.get(f"/jobs/{job['jobID']}/results").json()["metrics"]["ergodic_metric"] > 0
+
+
+def test_restart_the_api_with_jobs_queued(deployment: Deployment) -> None:
+    with deployment.client() as c:
+        running = _execute(c, {"seconds": 4}, process="sleep")
+        wait_status(c, running["jobID"], {"running"}, 30)
+        queued = [_execute(c, {"seconds": 0.5}, process="sleep")["jobID"] for _ in range(3)]
+    deployment.server.kill()  # SIGKILL: in embedded mode its workers die with it
+    deployment.server.start()
+    with deployment.client() as c:
+        for job_id in [running["jobID"], *queued]:
+            done = wait_status(c, job_id, TERMINAL, 60)
+            assert done["status"] == "successful", done

@@ -14,6 +14,7 @@ from service.api import core, jobs, processes, rasters
 from service.artifacts import ArtifactStore
 from service.dispatch import make_dispatcher
 from service.errors import add_exception_handlers
+from service.openapi import install as install_openapi
 from service.settings import Settings, get_settings
 from service.store import JobStore
 
@@ -81,4 +82,5 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(rasters.router)
     app.include_router(processes.router)
     app.include_router(jobs.router)
+    install_openapi(app)
     return app

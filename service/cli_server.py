@@ -47,9 +47,8 @@ def _worker(args: argparse.Namespace) -> int:
         return 2
     limit_blas_threads()
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    from service.store import JobStore
-
     from service.local_worker import preload
+    from service.store import JobStore
 
     preload()
     JobStore(settings.sqlalchemy_url, schema=settings.database_schema).create_tables()

@@ -119,9 +119,7 @@ class LocalDispatcher:
                 for i, p in enumerate(self._procs):
                     code = p.poll()
                     if code is not None and not self._stopping.is_set():
-                        logger.warning(
-                            "worker %d (pid %s) ended with code %s; starting another", i, p.pid, code
-                        )
+                        logger.warning("worker %d (pid %s) ended with code %s; starting another", i, p.pid, code)
                         self._close_pipe(p)
                         self._procs[i] = self._spawn(i)
 

@@ -119,9 +119,7 @@ def no_such_process(process_id: str) -> ServiceError:
 def invalid_input(exc: Any, prefix: str) -> ServiceError:
     """Return a 422 error for a pydantic ``ValidationError`` whose fields are named under ``prefix``."""
     errs = _validation_errors(list(exc.errors()), prefix)
-    err = ServiceError(
-        422, INVALID_INPUT, "Invalid input", "; ".join(f"{e['field']}: {e['message']}" for e in errs)
-    )
+    err = ServiceError(422, INVALID_INPUT, "Invalid input", "; ".join(f"{e['field']}: {e['message']}" for e in errs))
     err.problem.errors = errs
     return err
 
@@ -167,9 +165,7 @@ def problem_for_exception(exc: BaseException) -> Problem:
         )
     if isinstance(exc, StarletteHTTPException):
         title = _HTTP_TITLES.get(exc.status_code, "HTTP error")
-        return Problem(
-            exc.status_code, "about:blank", title, str(exc.detail), headers=dict(exc.headers or {})
-        )
+        return Problem(exc.status_code, "about:blank", title, str(exc.detail), headers=dict(exc.headers or {}))
     for name in _qualnames(exc):
         entry = ERROR_TABLE.get(name)
         if entry is None:
@@ -182,9 +178,7 @@ def problem_for_exception(exc: BaseException) -> Problem:
             return Problem(status, type_, title, detail, errs)
         detail = str(exc) or title
         if status >= 500:
-            detail = (
-                f"{title}: {detail}" if name.startswith("planner") else "internal error; see the service log"
-            )
+            detail = f"{title}: {detail}" if name.startswith("planner") else "internal error; see the service log"
         return Problem(status, type_, title, detail)
     return Problem(500, INTERNAL, "Internal error", "the service failed unexpectedly; see the service log")
 

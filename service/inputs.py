@@ -129,9 +129,7 @@ def _check_positions(value: Any, depth: int, where: str, geographic: bool) -> No
     if depth == 1:
         if not isinstance(value, list) or not 2 <= len(value) <= 3:
             raise ValueError(f"{where}: a position is a list of 2 or 3 numbers")
-        if not all(
-            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in value
-        ):
+        if not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in value):
             raise ValueError(f"{where}: positions must be finite numbers")
         if geographic and not (-180 <= value[0] <= 180 and -90 <= value[1] <= 90):
             raise ValueError(f"{where}: [{value[0]}, {value[1]}] is not a lon/lat position (RFC 7946)")
@@ -190,9 +188,7 @@ class SceneInputsBase(_Model):
     @classmethod
     def _damage_json(cls, value: Any) -> Any:
         if not isinstance(value, list | dict):
-            raise ValueError(
-                "damage must be inline JSON: a CRASAR array, a GeoJSON object or an xBD document"
-            )
+            raise ValueError("damage must be inline JSON: a CRASAR array, a GeoJSON object or an xBD document")
         return value
 
 
@@ -239,9 +235,7 @@ class PlanSearchInputs(SceneInputsBase):
                 f.properties.robot_types is None or t.name in f.properties.robot_types
                 for f in self.start_zones.features
             ):
-                raise ValueError(
-                    f"team entry {t.name!r} has no start zone: no feature lists it in robot_types"
-                )
+                raise ValueError(f"team entry {t.name!r} has no start zone: no feature lists it in robot_types")
         if self.method == "fixed":
             if self.starts is None:
                 raise ValueError("method 'fixed' needs 'starts': one [lon, lat] per robot in team order")

@@ -36,9 +36,7 @@ def main(argv: list[str] | None = None) -> int:
     index = args[0] if args else "0"
     for name in BLAS_ENV:
         os.environ[name] = "1"
-    logging.basicConfig(
-        level=logging.INFO, format=f"%(asctime)s worker-{index} %(levelname)s %(name)s: %(message)s"
-    )
+    logging.basicConfig(level=logging.INFO, format=f"%(asctime)s worker-{index} %(levelname)s %(name)s: %(message)s")
     settings = Settings.model_validate_json(os.environ[SETTINGS_ENV])
     preload()
     from service.jobs import run_job, worker_name
@@ -57,9 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     parent_alive = True
     while not shutdown.is_set():
         try:
-            claimed = store.claim_next(
-                name, stale_after_s=settings.stale_after_s, max_attempts=settings.max_attempts
-            )
+            claimed = store.claim_next(name, stale_after_s=settings.stale_after_s, max_attempts=settings.max_attempts)
         except Exception:
             logger.warning("worker %s could not reach the job store", name, exc_info=True)
             claimed = None

@@ -198,11 +198,7 @@ def _run_information_map(ctx: JobContext, inputs: InformationMapInputs) -> dict[
 def _report_message(report: Any) -> str:
     if not isinstance(report, dict):
         return "done"
-    parts = [
-        f"{k.replace('_', ' ')}: {v}"
-        for k, v in report.items()
-        if isinstance(v, int) and not isinstance(v, bool)
-    ]
+    parts = [f"{k.replace('_', ' ')}: {v}" for k, v in report.items() if isinstance(v, int) and not isinstance(v, bool)]
     return "done" + (f" ({', '.join(parts)})" if parts else "")
 
 
@@ -240,9 +236,7 @@ def _run_plan_search(ctx: JobContext, inputs: PlanSearchInputs) -> dict[str, Any
         metric_random = float(result.ergodic_metric)
     elif baseline:
         spec_random = spec.model_copy(update={"method": "single_random", "starts": None})
-        base = planner.plan_spec(
-            spec_random, callback=ctx.planner_callback(hi, 0.92, "planning (single_random)")
-        )
+        base = planner.plan_spec(spec_random, callback=ctx.planner_callback(hi, 0.92, "planning (single_random)"))
         if base.status == "cancelled":
             ctx.check()
             raise StopIteration

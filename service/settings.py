@@ -24,9 +24,7 @@ class Settings(BaseSettings):
 
     model_config = SettingsConfigDict(env_prefix="ERGOSAR_", extra="ignore")
 
-    data_dir: Path = Field(
-        default=Path(".ergosar"), description="artifact store root; the default SQLite file"
-    )
+    data_dir: Path = Field(default=Path(".ergosar"), description="artifact store root; the default SQLite file")
     database_url: str | None = Field(
         default=None, description="SQLAlchemy URL; a plain postgresql:// URL uses psycopg 3; default SQLite"
     )
@@ -35,9 +33,7 @@ class Settings(BaseSettings):
     )
     broker_url: str | None = Field(default=None, description="redis://... to dispatch through Celery")
     celery_queue: str = Field(default="ergosar", min_length=1, description="Celery queue the jobs go to")
-    workers: int | None = Field(
-        default=None, ge=1, le=256, description="local worker processes; default cores"
-    )
+    workers: int | None = Field(default=None, ge=1, le=256, description="local worker processes; default cores")
     max_upload_bytes: int = Field(default=2 * 1024**3, ge=1, description="largest accepted raster upload")
     raster_max_pixels: int = Field(
         default=4_000_000_000, ge=1, description="width x height x bands budget of an uploaded raster"
@@ -48,13 +44,9 @@ class Settings(BaseSettings):
     heartbeat_interval_s: float = Field(default=1.0, gt=0, description="how often a running job beats")
     stale_after_s: float = Field(default=15.0, gt=0, description="a running job silent this long is rerun")
     max_attempts: int = Field(default=3, ge=1, description="runs of one job before it is failed")
-    cancel_grace_s: float = Field(
-        default=3.0, gt=0, description="a dismissed job that ignores the flag is killed"
-    )
+    cancel_grace_s: float = Field(default=3.0, gt=0, description="a dismissed job that ignores the flag is killed")
     reaper_interval_s: float = Field(default=2.0, gt=0, description="how often the API looks for stale jobs")
-    idle_poll_s: float = Field(
-        default=1.0, gt=0, description="local workers look for work at least this often"
-    )
+    idle_poll_s: float = Field(default=1.0, gt=0, description="local workers look for work at least this often")
     enable_test_processes: bool = Field(default=False, description="expose the internal 'sleep' process")
 
     @field_validator("api_keys", mode="before")

@@ -309,9 +309,7 @@ class JobStore:
             )
         return job
 
-    def get_job(
-        self, job_id: str, *, owner: str | None = None, with_results: bool = True
-    ) -> JobRecord | None:
+    def get_job(self, job_id: str, *, owner: str | None = None, with_results: bool = True) -> JobRecord | None:
         """Return a job, or None when it does not exist (or belongs to another owner)."""
         cols = list(jobs_table.c) if with_results else _SUMMARY_COLUMNS
         stmt = sa.select(*cols).where(jobs_table.c.id == job_id)
@@ -381,9 +379,7 @@ class JobStore:
 
     def pending_job_ids(self) -> list[str]:
         """Return the ids of accepted jobs, oldest first (re-dispatched when the API starts)."""
-        stmt = (
-            sa.select(jobs_table.c.id).where(jobs_table.c.status == ACCEPTED).order_by(jobs_table.c.created)
-        )
+        stmt = sa.select(jobs_table.c.id).where(jobs_table.c.status == ACCEPTED).order_by(jobs_table.c.created)
         with self.engine.connect() as conn:
             return [r[0] for r in conn.execute(stmt)]
 
@@ -495,9 +491,7 @@ class JobStore:
     def _owned(self, job_id: str, lease: str) -> Any:
         return sa.and_(jobs_table.c.id == job_id, jobs_table.c.lease == lease, jobs_table.c.status == RUNNING)
 
-    def beat(
-        self, job_id: str, lease: str, *, progress: int | None = None, message: str | None = None
-    ) -> bool:
+    def beat(self, job_id: str, lease: str, *, progress: int | None = None, message: str | None = None) -> bool:
         """Record a heartbeat (and progress); False when the lease is lost (dismissed or taken over)."""
         now = utcnow()
         values: dict[str, Any] = {"heartbeat": now, "updated": now}
@@ -554,9 +548,7 @@ class JobStore:
         return res.rowcount == 1
 
     # -- rasters ----------------------------------------------------------------------------------------
-    def add_raster(
-        self, raster_id: str, *, owner: str, filename: str, size_bytes: int, info: dict[str, Any]
-    ) -> None:
+    def add_raster(self, raster_id: str, *, owner: str, filename: str, size_bytes: int, info: dict[str, Any]) -> None:
         """Record an uploaded, validated raster."""
         with self.engine.connect() as conn:
             conn.execute(

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 from fastapi import APIRouter, Depends, Request
 from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import HTMLResponse, JSONResponse
@@ -72,7 +70,19 @@ def get_health(store: JobStoreDep, artifacts: ArtifactsDep, dispatcher: Dispatch
     return JSONResponse(body.model_dump(), status_code=200 if ok else 503)
 
 
-@protected.get("/api", name="get_openapi", summary="The OpenAPI document", response_model=dict[str, Any])
+@protected.get(
+    "/api",
+    name="get_openapi",
+    summary="The OpenAPI document",
+    response_model=None,
+    response_class=JSONResponse,
+    responses={
+        200: {
+            "content": {"application/vnd.oai.openapi+json;version=3.0": {"schema": {"type": "object"}}},
+            "description": "the OpenAPI document",
+        }
+    },
+)
 def get_openapi(request: Request) -> JSONResponse:
     """Return this API's OpenAPI document."""
     return JSONResponse(request.app.openapi(), media_type="application/vnd.oai.openapi+json;version=3.0")

@@ -64,18 +64,14 @@ def list_jobs(
                 f"status: {s!r} is not one of {list(STATUSES)}",
             )
     processes = [p for value in process_id or [] for p in value.split(",") if p]
-    jobs, total = store.list_jobs(
-        owner=owner, statuses=statuses, process_ids=processes, limit=limit, offset=offset
-    )
+    jobs, total = store.list_jobs(owner=owner, statuses=statuses, process_ids=processes, limit=limit, offset=offset)
     base = str(request.url.remove_query_params(["offset"]))
     sep = "&" if "?" in base else "?"
     links = [Link(href=str(request.url), rel="self", type="application/json")]
     if offset + len(jobs) < total:
         links.append(Link(href=f"{base}{sep}offset={offset + limit}", rel="next", type="application/json"))
     if offset > 0:
-        links.append(
-            Link(href=f"{base}{sep}offset={max(0, offset - limit)}", rel="prev", type="application/json")
-        )
+        links.append(Link(href=f"{base}{sep}offset={max(0, offset - limit)}", rel="prev", type="application/json"))
     return JobList(
         jobs=[status_info(request, j) for j in jobs],
         numberMatched=total,
@@ -97,9 +93,7 @@ def get_job(job_id: str, request: Request, store: JobStoreDep, owner: OwnerDep) 
     return status_info(request, _job(store, job_id, owner))
 
 
-@router.delete(
-    "/{job_id}", response_model=StatusInfo, name="dismiss_job", summary="Dismiss a job", responses=_PROBLEMS
-)
+@router.delete("/{job_id}", response_model=StatusInfo, name="dismiss_job", summary="Dismiss a job", responses=_PROBLEMS)
 def dismiss_job(job_id: str, request: Request, store: JobStoreDep, owner: OwnerDep) -> StatusInfo:
     """Dismiss a job: an unfinished one is ``dismissed`` at once and its worker stops within seconds."""
     _job(store, job_id, owner)
@@ -154,11 +148,12 @@ def get_job_results(job_id: str, request: Request, store: JobStoreDep, owner: Ow
     name="get_information_map",
     summary="The information map GeoTIFF",
     response_class=FileResponse,
-    responses={**_PROBLEMS, 200: {"content": {GEOTIFF: {}}, "description": "GeoTIFF"}},
+    responses={
+        **_PROBLEMS,
+        200: {"content": {"image/tiff": {"schema": {"type": "string", "format": "binary"}}}, "description": "GeoTIFF"},
+    },
 )
-def get_information_map(
-    job_id: str, store: JobStoreDep, artifacts: ArtifactsDep, owner: OwnerDep
-) -> FileResponse:
+def get_information_map(job_id: str, store: JobStoreDep, artifacts: ArtifactsDep, owner: OwnerDep) -> FileResponse:
     """Return the job's information map as a GeoTIFF."""
     job = _job(store, job_id, owner)
     if job.status != SUCCESSFUL:

@@ -29,9 +29,7 @@ _UPLOAD_BODY = {
                     "type": "object",
                     "title": "RasterUpload",
                     "required": ["file"],
-                    "properties": {
-                        "file": {"type": "string", "format": "binary", "description": "a GeoTIFF"}
-                    },
+                    "properties": {"file": {"type": "string", "format": "binary", "description": "a GeoTIFF"}},
                 }
             }
         },
@@ -45,9 +43,7 @@ _PROBLEMS: dict[int | str, dict[str, Any]] = {
 
 def too_large(limit: int) -> ServiceError:
     """Return the 413 error for an upload over ``limit`` bytes."""
-    return ServiceError(
-        413, PAYLOAD_TOO_LARGE, "Payload too large", f"the upload exceeds the limit of {limit} bytes"
-    )
+    return ServiceError(413, PAYLOAD_TOO_LARGE, "Payload too large", f"the upload exceeds the limit of {limit} bytes")
 
 
 class _FilePart:
@@ -212,9 +208,7 @@ async def upload_raster(
         info = await run_in_threadpool(geo.inspect_raster, tmp, max_pixels=settings.raster_max_pixels)
         final = artifacts.raster_path(raster_id)
         await asyncio.to_thread(shutil.move, tmp, final)
-        store.add_raster(
-            raster_id, owner=owner, filename=part.filename, size_bytes=part.size, info=info.to_dict()
-        )
+        store.add_raster(raster_id, owner=owner, filename=part.filename, size_bytes=part.size, info=info.to_dict())
     finally:
         shutil.rmtree(tmp_dir, ignore_errors=True)
     rec = store.get_raster(raster_id)
@@ -242,9 +236,7 @@ def get_raster(raster_id: str, request: Request, store: JobStoreDep, owner: Owne
     return _raster_model(request, _get(store, raster_id, owner))
 
 
-@router.delete(
-    "/{raster_id}", status_code=204, name="delete_raster", summary="Delete a raster", responses=_PROBLEMS
-)
+@router.delete("/{raster_id}", status_code=204, name="delete_raster", summary="Delete a raster", responses=_PROBLEMS)
 def delete_raster(raster_id: str, store: JobStoreDep, artifacts: ArtifactsDep, owner: OwnerDep) -> Response:
     """Delete an uploaded raster (jobs that already ran keep their results)."""
     _get(store, raster_id, owner)

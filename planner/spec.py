@@ -146,7 +146,7 @@ class SolverOptions(_Model):
 
     max_iterations: int = Field(default=400, ge=1, le=100_000, description="L-BFGS iterations, finest level")
     levels: int = Field(default=3, ge=1, le=6, description="coarse-to-fine time levels (factor 2 each)")
-    screen_iterations: int = Field(default=60, ge=1, le=10_000)
+    screen_iterations: int = Field(default=100, ge=1, le=10_000)
     screen_budget: int = Field(default=120, ge=1, le=100_000, description="start assignments screened")
     refine_top: int = Field(default=4, ge=1, le=64, description="screened assignments fully optimised")
     region_samples: int = Field(default=6, ge=1, le=256, description="screening points per start region")
@@ -157,7 +157,9 @@ class SolverOptions(_Model):
         "auto: spectral, then a joint refinement of the whole team",
     )
     coverage_radius: float | None = Field(
-        default=None, gt=0, description="detection radius of point sensors (domain units); default 2% of the diagonal"
+        default=None,
+        gt=0,
+        description="detection radius of point sensors (domain units); default 2% of the diagonal",
     )
 
 
@@ -201,9 +203,7 @@ class ProblemSpec(_Model):
             for ri, ring in enumerate(t.start_regions):
                 for x, y in ring:
                     if not (0 <= x <= w and 0 <= y <= h):
-                        raise ValueError(
-                            f"team[{ti}].start_regions[{ri}] has vertex [{x}, {y}] outside the domain"
-                        )
+                        raise ValueError(f"team[{ti}].start_regions[{ri}] has vertex [{x}, {y}] outside the domain")
         if self.method == "fixed":
             if self.starts is None:
                 raise ValueError("method 'fixed' needs 'starts': one [x, y] per robot in team order")

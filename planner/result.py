@@ -1,0 +1,128 @@
+"""Results as data: what a planning run returns (in the manner of ``scipy.optimize.OptimizeResult``)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+STATUSES: tuple[str, ...] = ("converged", "max_iterations", "cancelled", "failed")
+
+
+@dataclass(frozen=True)
+class PlanProgress:
+    """Reported to the ``callback`` while planning.
+
+    Attributes
+    ----------
+    fraction : float
+        Share of the planned work done, ``0..1``, never decreasing.
+    stage : str
+        ``"screening"``, ``"refining"``, ``"joint"`` or ``"done"``.
+    message : str
+        A sentence for a person.
+    metric : float or None
+        Best ergodic metric so far at the current stage (None before any).
+    """
+
+    fraction: float
+    stage: str
+    message: str
+    metric: float | None = None
+
+
+@dataclass
+class Trajectory:
+    """One robot's path.
+
+    Attributes
+    ----------
+    type_name : str
+        The team entry's ``name``.
+    index : int
+        Index of the robot within its type (0-based).
+    robot : int
+        Index of the robot in the team (team order, 0-based).
+    positions : (T, 2) array
+        Positions in domain units at times ``t * dt`` seconds, the start first.
+    start_ref : dict
+        Where the start came from: ``{"kind": "candidate" | "region" | "domain" | "fixed", "index": i}``.
+    """
+
+    type_name: str
+    index: int
+    robot: int
+    positions: Array
+    start_ref: dict[str, Any]
+
+
+@dataclass
+class PlanResult:
+    """The outcome of :func:`planner.plan`.
+
+    ``success`` is True only when the run finished with a finite metric, every start in its allowed set,
+    every position inside the domain and every motion bound held. ``ergodic_metric`` is the team metric
+    (footprint-aware when a sensor is Gaussian); ``ergodic_metric_point`` the reference metric of all
+    positions, ignoring footprints.
+    """
+
+    method: str
+    success: bool
+    status: str
+    message: str
+    ergodic_metric: float
+    ergodic_metric_point: float
+    iterations: int
+    wall_s: float
+    starts: Array
+    trajectories: list[Trajectory]
+    times_s: Array
+    planner: str = "joint"
+    timings: dict[str, float] = field(default_factory=dict)
+    screened: int = 0
+    info: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def nit(self) -> int:
+        """Alias of ``iterations`` (scipy's name)."""
+        return self.iterations
+
+    def positions(self) -> list[Array]:
+        """Each robot's ``(T, 2)`` positions in team order."""
+        return [t.positions for t in self.trajectories]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON document ``ergosar plan`` writes (floats rounded to 1e-9 domain units)."""
+
+        def num(v: float) -> float | None:
+            return None if not math.isfinite(v) else float(v)
+
+        return {
+            "method": self.method,
+            "success": self.success,
+            "status": self.status,
+            "message": self.message,
+            "ergodic_metric": num(self.ergodic_metric),
+            "ergodic_metric_point": num(self.ergodic_metric_point),
+            "iterations": self.iterations,
+            "wall_s": round(self.wall_s, 4),
+            "planner": self.planner,
+            "timings": {k: round(v, 4) for k, v in self.timings.items()},
+            "starts": np.round(self.starts, 9).tolist(),
+            "trajectories": [
+                {
+                    "type": t.type_name,
+                    "index": t.index,
+                    "robot": t.robot,
+                    "start_ref": t.start_ref,
+                    "positions": np.round(t.positions, 9).tolist(),
+                }
+                for t in self.trajectories
+            ],
+            "times_s": np.round(self.times_s, 9).tolist(),
+        }

@@ -1,0 +1,204 @@
+"""Planning: every method, start constraints, exact motion bounds, determinism, progress and cancel."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+
+from planner import METHODS, PlanProgress, ProblemSpec, build_problem, evaluate_plan, plan, spectral_targets
+from planner.geometry import contains
+
+from .conftest import hetero_problem, small_problem
+
+
+def _spec(doc: dict[str, Any], **over: Any) -> ProblemSpec:
+    d = dict(doc)
+    d.update(over)
+    return ProblemSpec.model_validate(d)
+
+
+def _assert_valid(spec: ProblemSpec, result: Any) -> None:
+    """Every start in its type's allowed set, every bound exact, every position inside the domain."""
+    assert result.success, result.message
+    assert math.isfinite(result.ergodic_metric)
+    w, h = spec.domain.width, spec.domain.height
+    assert len(result.trajectories) == sum(t.count for t in spec.team)
+    for tr, start in zip(result.trajectories, result.starts, strict=True):
+        t = next(t for t in spec.team if t.name == tr.type_name)
+        xy = tr.positions
+        assert xy.shape == (spec.horizon_steps, 2)
+        np.testing.assert_allclose(xy[0], start, atol=1e-12)
+        assert xy[:, 0].min() >= 0 and xy[:, 0].max() <= w
+        assert xy[:, 1].min() >= 0 and xy[:, 1].max() <= h
+        step = np.linalg.norm(np.diff(xy, axis=0), axis=1)
+        d = t.motion.max_speed * spec.dt
+        assert step.max() <= d * (1 + 1e-12)
+        if t.motion.model == "diff_drive":
+            seg = np.diff(xy, axis=0)
+            heading = np.arctan2(seg[:, 1], seg[:, 0])
+            turn = np.abs(np.angle(np.exp(1j * np.diff(heading))))
+            # the heading change into segment s is at most kappa * |segment s|
+            moving = step[1:] > 1e-9 * d
+            assert np.all(turn[moving] <= t.motion.max_curvature * step[1:][moving] * (1 + 1e-9) + 1e-12)
+        # the start lies in the allowed set of its type
+        if t.start_candidates or t.start_regions:
+            in_pt = any(np.allclose(start, c, atol=1e-12) for c in t.start_candidates)
+            in_reg = any(contains(np.asarray(r), start[None], tol=1e-9)[0] for r in t.start_regions)
+            assert in_pt or in_reg, (tr.type_name, start)
+        if tr.start_ref["kind"] == "candidate":
+            np.testing.assert_allclose(start, t.start_candidates[tr.start_ref["index"]], atol=1e-12)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_every_method_runs_and_respects_constraints(small: dict[str, Any], method: str) -> None:
+    starts = [[0.05, 0.05], [0.95, 0.05]] if method == "fixed" else None
+    spec = _spec(small, method=method, starts=starts)
+    result = plan(spec)
+    assert result.method == method
+    _assert_valid(spec, result)
+    if method == "fixed":
+        np.testing.assert_allclose(result.starts, starts)
+    if method.startswith("single"):
+        assert np.allclose(result.starts, result.starts[0])
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_heterogeneous_team_every_method(method: str) -> None:
+    starts = [[0.05, 0.05], [0.5, 0.05], [0.6, 0.1]] if method == "fixed" else None
+    spec = _spec(hetero_problem(), method=method, starts=starts)
+    result = plan(spec)
+    _assert_valid(spec, result)
+    assert result.planner == "spectral+joint"
+
+
+def test_optimized_beats_random_on_average(small: dict[str, Any]) -> None:
+    rnd = [plan(_spec(small, method="single_random", seed=s)).ergodic_metric for s in range(4)]
+    opt = plan(_spec(small, method="multi_optimized")).ergodic_metric
+    assert opt < np.mean(rnd)
+    assert opt <= min(rnd) * 1.05
+
+
+def test_multi_optimized_matches_exhaustive_enumeration_on_a_tiny_instance(small: dict[str, Any]) -> None:
+    # 2 robots, 3 candidates: 6 multisets; enumerate them all with the same optimiser as 'fixed'
+    spec = _spec(small, method="multi_optimized", options={**small["options"], "refine_top": 6})
+    best = plan(spec)
+    cands = small["team"][0]["start_candidates"]
+    exhaustive = []
+    for i in range(3):
+        for j in range(i, 3):
+            s = _spec(small, method="fixed", starts=[cands[i], cands[j]])
+            exhaustive.append(plan(s).ergodic_metric)
+    assert best.ergodic_metric <= min(exhaustive) * 1.001
+    assert best.screened == 6
+
+
+def test_region_starts_are_refined_inside_the_region() -> None:
+    doc = small_problem()
+    doc["team"][0]["start_candidates"] = []
+    # an L-shaped (non-convex) region along the bottom and left edges
+    doc["team"][0]["start_regions"] = [[[0.0, 0.0], [0.6, 0.0], [0.6, 0.1], [0.1, 0.1], [0.1, 0.6], [0.0, 0.6]]]
+    spec = _spec(doc)
+    result = plan(spec)
+    _assert_valid(spec, result)
+    assert all(t.start_ref == {"kind": "region", "index": 0} for t in result.trajectories)
+
+
+def test_no_start_set_means_anywhere() -> None:
+    doc = small_problem()
+    doc["team"][0]["start_candidates"] = []
+    spec = _spec(doc, method="multi_random")
+    result = plan(spec)
+    _assert_valid(spec, result)
+    assert result.trajectories[0].start_ref["kind"] == "domain"
+
+
+def test_deterministic_for_a_seed(small: dict[str, Any]) -> None:
+    a = plan(_spec(small, method="multi_random", seed=11))
+    b = plan(_spec(small, method="multi_random", seed=11))
+    c = plan(_spec(small, method="multi_random", seed=12))
+    np.testing.assert_array_equal(a.starts, b.starts)
+    for ta, tb in zip(a.trajectories, b.trajectories, strict=True):
+        np.testing.assert_array_equal(ta.positions, tb.positions)
+    assert a.ergodic_metric == b.ergodic_metric
+    assert not (np.array_equal(a.starts, c.starts) and a.ergodic_metric == c.ergodic_metric)
+
+
+def test_progress_is_monotone_and_reaches_one(small: dict[str, Any]) -> None:
+    seen: list[PlanProgress] = []
+    plan(_spec(small), callback=seen.append, callback_interval_s=0.0)
+    fr = [p.fraction for p in seen]
+    assert len(fr) > 5
+    assert fr == sorted(fr)
+    assert fr[-1] == 1.0 and seen[-1].stage == "done"
+    assert 0.0 <= fr[0] < 0.5
+
+
+def test_callback_can_cancel(small: dict[str, Any]) -> None:
+    calls = 0
+
+    def cb(p: PlanProgress) -> None:
+        nonlocal calls
+        calls += 1
+        if calls > 3:
+            raise StopIteration
+
+    result = plan(_spec(small), callback=cb, callback_interval_s=0.0)
+    assert result.status == "cancelled"
+    assert not result.success
+    assert calls == 4
+
+
+def test_spectral_targets_split_the_map(hetero: dict[str, Any]) -> None:
+    problem = build_problem(_spec(hetero))
+    parts = spectral_targets(problem)
+    np.testing.assert_allclose(sum(parts), problem.phi, atol=1e-15)
+    uav, ugv = (np.abs(p) / np.maximum(np.abs(problem.phi), 1e-300) for p in parts)
+    # the coarsest band is shared by count and fidelity (1 UAV at p=0.8 vs 2 UGVs at p=0.95 -> ~0.25),
+    # the UAV's share falls with frequency and the narrow-sensor UGVs take the finest band
+    assert uav[0, 1] == pytest.approx(0.64 * 0.969**2 / (0.64 * 0.969**2 + 2 * 0.95**2 * 0.9996**2), rel=0.02)
+    assert uav[0, 1] > uav[2, 2] > uav[4, 4] > uav[-1, -1]
+    assert ugv[-1, -1] > 0.95
+
+
+@pytest.mark.parametrize("mode", ["spectral", "joint", "auto"])
+def test_heterogeneous_planner_modes(hetero: dict[str, Any], mode: str) -> None:
+    spec = _spec(hetero, method="multi_random", options={**hetero["options"], "heterogeneous": mode})
+    result = plan(spec)
+    _assert_valid(spec, result)
+    assert result.planner == {"spectral": "spectral", "joint": "joint", "auto": "spectral+joint"}[mode]
+
+
+def test_joint_refinement_does_not_worsen_spectral(hetero: dict[str, Any]) -> None:
+    base = {**hetero["options"]}
+    spectral = plan(_spec(hetero, method="multi_random", options={**base, "heterogeneous": "spectral"}))
+    auto = plan(_spec(hetero, method="multi_random", options={**base, "heterogeneous": "auto"}))
+    assert auto.ergodic_metric <= spectral.ergodic_metric * (1 + 1e-9)
+
+
+def test_evaluation_of_a_plan(small: dict[str, Any]) -> None:
+    spec = _spec(small)
+    result = plan(spec)
+    ev = evaluate_plan(spec, result)
+    assert ev.coverage.shape == (spec.horizon_steps,)
+    assert np.all(np.diff(ev.coverage) >= -1e-12)
+    assert 0 < ev.coverage[-1] <= 1.0
+    assert 0 < ev.time_to_detect_s <= (spec.horizon_steps - 1) * spec.dt
+    assert 0 < ev.detection_prob <= 1
+
+
+def test_evaluation_of_a_robot_that_never_sees_the_mass() -> None:
+    doc = small_problem()
+    # all the information in the top-right corner, a robot parked (speed tiny) bottom-left
+    grid = [[0.0] * 10 for _ in range(10)]
+    grid[9][9] = 1.0
+    doc["information_map"] = {"grid": grid}
+    doc["team"][0]["count"] = 1
+    doc["team"][0]["motion"]["max_speed"] = 1e-6
+    spec = _spec(doc, method="fixed", starts=[[0.05, 0.05]])
+    ev = evaluate_plan(spec, plan(spec))
+    assert ev.coverage[-1] == 0.0
+    assert ev.detection_prob == 0.0
+    assert ev.time_to_detect_s == pytest.approx((spec.horizon_steps - 1) * spec.dt)

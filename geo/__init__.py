@@ -1,0 +1,45 @@
+"""The geo layer: orthomosaic + damage + start zones -> planning problem -> coordinates on the ground.
+
+Public API (the contract with the service, see ``DESIGN.md``)::
+
+    info = geo.inspect_raster(path, max_pixels=None)
+    scene = geo.build_scene(path, damage=obj, start_zones=obj, team_names=[...], options=geo.SceneOptions())
+    spec = geo.scene_to_problem(scene, team, method=..., horizon_steps=..., dt=..., seed=...)
+    out = geo.plan_to_geojson(scene, spec, result)
+
+``geo`` never imports ``service``; only :mod:`geo.io` opens files.
+"""
+
+from __future__ import annotations
+
+from geo import errors
+from geo.damage import DAMAGE_CLASSES, DEFAULT_LABEL_TABLE, DamageSet, rasterize_damage, read_damage
+from geo.georef import Georeference
+from geo.io import RasterInfo, inspect_raster
+from geo.output import candidates_feature_collection, plan_to_geojson
+from geo.problem import scene_to_problem
+from geo.scene import DEFAULT_BACKGROUND_WEIGHT, DEFAULT_DAMAGE_WEIGHTS, Scene, SceneOptions, build_scene
+from geo.zones import StartZone, TypeCandidates, parse_start_zones
+
+__all__ = [
+    "DAMAGE_CLASSES",
+    "DEFAULT_BACKGROUND_WEIGHT",
+    "DEFAULT_DAMAGE_WEIGHTS",
+    "DEFAULT_LABEL_TABLE",
+    "DamageSet",
+    "Georeference",
+    "RasterInfo",
+    "Scene",
+    "SceneOptions",
+    "StartZone",
+    "TypeCandidates",
+    "build_scene",
+    "candidates_feature_collection",
+    "errors",
+    "inspect_raster",
+    "parse_start_zones",
+    "plan_to_geojson",
+    "rasterize_damage",
+    "read_damage",
+    "scene_to_problem",
+]

@@ -1,0 +1,430 @@
+"""Everything in :mod:`geo` that touches files: opening GeoTIFFs safely, writing rasters and JSON.
+
+Rasters come from strangers (see ``service-conventions.md``), so every open here
+
+- goes through :func:`_checked_path`: a local regular file (no ``/vsi...`` or URL strings) whose first bytes
+  are a TIFF / BigTIFF header (a VRT or PNG renamed ``.tif`` is refused before GDAL sees it);
+- runs inside :func:`gdal_env` (``GDAL_SKIP=VRT``, ``GDAL_DISABLE_READDIR_ON_OPEN=EMPTY_DIR``) with the
+  driver restricted to ``GTiff``;
+- checks the georeference (CRS, non-identity, north-up transform) and the size budget *before* any pixel
+  is read, and checks that the tile / strip offsets lie inside the file (truncation);
+- reads pixels only decimated (``out_shape``; GDAL picks overviews when the file has them).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import rasterio
+from affine import Affine
+from rasterio.enums import MaskFlags
+from rasterio.errors import NotGeoreferencedWarning, RasterioError
+
+from geo.errors import CRSError, GeoError, InvalidGeometryError, RasterError
+from geo.georef import Georeference, crs_string, transform_xy
+
+DEFAULT_MAX_PIXELS = 2_000_000_000
+"""Default budget on ``width * height`` of an orthomosaic (about 44,700 x 44,700 px)."""
+DEFAULT_MAX_READ_BYTES = 256 * 1024 * 1024
+"""Default budget on the bytes of one decimated read (``out_shape`` x bands x itemsize)."""
+
+_TIFF_MAGIC = (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+")
+
+
+def _configure_process_env() -> None:
+    """Set the GDAL hardening variables in the process environment (read when GDAL registers drivers)."""
+    skip = os.environ.get("GDAL_SKIP", "")
+    if "VRT" not in skip.split():
+        os.environ["GDAL_SKIP"] = (skip + " VRT").strip()
+    os.environ["GDAL_DISABLE_READDIR_ON_OPEN"] = "EMPTY_DIR"
+
+
+_configure_process_env()
+
+
+@contextmanager
+def gdal_env() -> Iterator[None]:
+    """A ``rasterio.Env`` with the hardening options of ``service-conventions.md``."""
+    with rasterio.Env(GDAL_SKIP="VRT", GDAL_DISABLE_READDIR_ON_OPEN="EMPTY_DIR", CPL_DEBUG="OFF"):
+        yield
+
+
+@dataclass(frozen=True)
+class RasterInfo:
+    """What :func:`inspect_raster` learns from a GeoTIFF header, without reading pixels.
+
+    Attributes
+    ----------
+    crs
+        ``"EPSG:<code>"`` (or WKT) of the raster.
+    bounds
+        ``(left, bottom, right, top)`` in the raster CRS.
+    bounds_wgs84
+        ``(west, south, east, north)`` in degrees.
+    width, height, bands
+        Pixel columns, rows and band count.
+    resolution_m
+        ``(x, y)`` pixel size in metres (for a geographic raster: at its centre latitude).
+    dtype
+        Numpy dtype name of band 1.
+    transform
+        The affine ``pixel (col, row) -> CRS (X, Y)``, as the 6 coefficients ``a, b, c, d, e, f``.
+    nodata
+        The nodata value, if any.
+    has_alpha
+        Whether a band is an alpha band (it then defines the valid footprint).
+    overviews
+        Decimation factors of band 1's overviews.
+    is_geographic
+        True for a lon/lat CRS (the scene then works in the local UTM zone).
+    """
+
+    crs: str
+    bounds: tuple[float, float, float, float]
+    bounds_wgs84: tuple[float, float, float, float]
+    width: int
+    height: int
+    bands: int
+    resolution_m: tuple[float, float]
+    dtype: str
+    transform: tuple[float, float, float, float, float, float]
+    nodata: float | None
+    has_alpha: bool
+    overviews: tuple[int, ...]
+    is_geographic: bool
+
+    @property
+    def affine(self) -> Affine:
+        """The affine ``pixel (col, row) -> CRS (X, Y)``."""
+        return Affine(*self.transform)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form (tuples become lists)."""
+        d = asdict(self)
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+
+
+def _checked_path(path: str | os.PathLike[str]) -> Path:
+    """Return ``path`` as a local file known to start with a TIFF header, or raise :class:`RasterError`."""
+    s = os.fspath(path)
+    if s.startswith("/vsi") or "://" in s or s.startswith(("zip:", "tar:", "gzip:")):
+        raise RasterError("the orthomosaic must be a local GeoTIFF file, not a GDAL virtual path or URL")
+    p = Path(s)
+    if not p.is_file():
+        raise RasterError(f"orthomosaic file {p.name!r} does not exist or is not a regular file")
+    with p.open("rb") as fh:
+        head = fh.read(4)
+    if head not in _TIFF_MAGIC:
+        raise RasterError(
+            f"{p.name!r} is not a GeoTIFF (it does not start with a TIFF header); VRT, PNG, JPEG and other "
+            "formats are refused: export the orthomosaic as GeoTIFF (e.g. gdal_translate -of GTiff)"
+        )
+    return p
+
+
+@contextmanager
+def open_geotiff(path: str | os.PathLike[str]) -> Iterator[rasterio.io.DatasetReader]:
+    """Open a local GeoTIFF read-only with the driver restricted to ``GTiff``.
+
+    Raises
+    ------
+    RasterError
+        Not a TIFF, unreadable or corrupt header, or opened by a driver other than GTiff.
+    """
+    p = _checked_path(path)
+    with gdal_env(), warnings.catch_warnings():
+        warnings.simplefilter("ignore", NotGeoreferencedWarning)
+        try:
+            ds = rasterio.open(p, driver="GTiff")
+        except RasterioError as exc:
+            raise RasterError(
+                f"{p.name!r} cannot be read as a GeoTIFF (corrupt or truncated header); re-export it"
+            ) from exc
+        try:
+            if ds.driver != "GTiff":
+                raise RasterError(f"{p.name!r} opened as {ds.driver}, only GeoTIFF is accepted")
+            yield ds
+        finally:
+            ds.close()
+
+
+def _check_blocks(ds: rasterio.io.DatasetReader, file_size: int, name: str) -> None:
+    """Refuse a file whose tile / strip data would lie past its end (a truncated upload)."""
+    bh, bw = ds.block_shapes[0]
+    nby = math.ceil(ds.height / bh)
+    nbx = math.ceil(ds.width / bw)
+    probes = {(0, 0), (nby - 1, nbx - 1), (nby - 1, 0), (0, nbx - 1)}
+    bands = [1] if ds.interleaving and ds.interleaving.name == "PIXEL" else list(range(1, ds.count + 1))
+    end = 0
+    for b in bands:
+        for row, col in probes:
+            off = ds.get_tag_item(f"BLOCK_OFFSET_{col}_{row}", "TIFF", bidx=b)
+            size = ds.get_tag_item(f"BLOCK_SIZE_{col}_{row}", "TIFF", bidx=b)
+            if off is None or size is None:
+                continue
+            end = max(end, int(off) + int(size))
+    if end > file_size:
+        raise RasterError(
+            f"{name!r} is truncated: its image data ends at byte {end} but the file has {file_size} bytes; "
+            "upload the complete file"
+        )
+
+
+def _info_from_dataset(ds: rasterio.io.DatasetReader, name: str, max_pixels: int | None) -> RasterInfo:
+    """Validate georeference and size of an open dataset and describe it (no pixels read)."""
+    if ds.crs is None or not ds.crs.to_wkt():
+        raise RasterError(
+            f"{name!r} has no coordinate reference system; assign one (e.g. gdal_edit.py -a_srs EPSG:32615) "
+            "or export a georeferenced GeoTIFF"
+        )
+    t = ds.transform
+    if t.is_identity or (t.a == 1 and t.e == 1 and t.c == 0 and t.f == 0):
+        raise RasterError(
+            f"{name!r} has no geotransform (identity transform); export it georeferenced, GCP-only rasters "
+            "must be warped first (gdalwarp)"
+        )
+    if t.b != 0 or t.d != 0 or t.a <= 0 or t.e >= 0:
+        raise RasterError(
+            f"{name!r} is rotated or not north-up (geotransform {tuple(t)[:6]}); warp it north-up first "
+            "(gdalwarp -t_srs <its CRS>)"
+        )
+    budget = DEFAULT_MAX_PIXELS if max_pixels is None else int(max_pixels)
+    pixels = ds.width * ds.height
+    if pixels > budget:
+        raise RasterError(
+            f"{name!r} has {ds.width} x {ds.height} = {pixels} pixels, over the budget of {budget}; "
+            "send a smaller or downsampled orthomosaic"
+        )
+    try:
+        crs = crs_string(ds.crs)
+    except CRSError as exc:
+        raise RasterError(f"{name!r}: {exc}") from exc
+    import pyproj
+
+    pcrs = pyproj.CRS.from_user_input(crs)
+    if not (pcrs.is_projected or pcrs.is_geographic):
+        raise RasterError(f"{name!r} has a CRS that is neither projected nor geographic; reproject it to UTM")
+    left, bottom, right, top = ds.bounds
+    xs = np.linspace(left, right, 21)
+    ys = np.linspace(bottom, top, 21)
+    ring = np.concatenate(
+        [
+            np.column_stack([xs, np.full(21, bottom)]),
+            np.column_stack([xs, np.full(21, top)]),
+            np.column_stack([np.full(21, left), ys]),
+            np.column_stack([np.full(21, right), ys]),
+        ]
+    )
+    ll = transform_xy(crs, "EPSG:4326", ring)
+    if not np.all(np.isfinite(ll)):
+        raise RasterError(f"{name!r} has bounds that do not map to longitude/latitude; check its CRS")
+    west, south = float(ll[:, 0].min()), float(ll[:, 1].min())
+    east, north = float(ll[:, 0].max()), float(ll[:, 1].max())
+    if pcrs.is_geographic:
+        lat = math.radians((south + north) / 2)
+        res = (abs(t.a) * 111_320.0 * math.cos(lat), abs(t.e) * 110_574.0)
+    else:
+        f = pcrs.axis_info[0].unit_conversion_factor
+        res = (abs(t.a) * f, abs(t.e) * f)
+    try:
+        ovr = tuple(int(v) for v in ds.overviews(1))
+    except RasterioError:
+        ovr = ()
+    return RasterInfo(
+        crs=crs,
+        bounds=(float(left), float(bottom), float(right), float(top)),
+        bounds_wgs84=(west, south, east, north),
+        width=int(ds.width),
+        height=int(ds.height),
+        bands=int(ds.count),
+        resolution_m=(float(res[0]), float(res[1])),
+        dtype=str(ds.dtypes[0]),
+        transform=(t.a, t.b, t.c, t.d, t.e, t.f),
+        nodata=None if ds.nodata is None else float(ds.nodata),
+        has_alpha=any(ci.name == "alpha" for ci in ds.colorinterp),
+        overviews=ovr,
+        is_geographic=bool(pcrs.is_geographic),
+    )
+
+
+def inspect_raster(path: str | os.PathLike[str], *, max_pixels: int | None = None) -> RasterInfo:
+    """Describe a GeoTIFF orthomosaic without reading its pixels.
+
+    Parameters
+    ----------
+    path
+        A local GeoTIFF file (the service writes uploads to its own temporary file first).
+    max_pixels
+        Budget on ``width * height``; default :data:`DEFAULT_MAX_PIXELS`.
+
+    Returns
+    -------
+    RasterInfo
+
+    Raises
+    ------
+    RasterError
+        Not a GeoTIFF (VRT and other formats refused), corrupt or truncated, no CRS, identity or
+        rotated transform, or over the size budget.
+    """
+    p = _checked_path(path)
+    with open_geotiff(p) as ds:
+        info = _info_from_dataset(ds, p.name, max_pixels)
+        _check_blocks(ds, p.stat().st_size, p.name)
+    return info
+
+
+def read_valid_mask(
+    path: str | os.PathLike[str],
+    *,
+    out_shape: tuple[int, int],
+    max_pixels: int | None = None,
+    max_read_bytes: int | None = None,
+    fill_value: float | None = None,
+    fill_tolerance: float = 0.0,
+) -> tuple[RasterInfo, npt.NDArray[np.uint8] | None, Affine]:
+    """Read the valid-data footprint of a GeoTIFF, decimated to at most ``out_shape`` pixels.
+
+    Parameters
+    ----------
+    path
+        Local GeoTIFF.
+    out_shape
+        ``(rows, cols)`` wanted; clipped to the raster's own size (never upsampled).
+    max_pixels, max_read_bytes
+        Budgets on the raster's pixel count and on the bytes of the decimated read.
+    fill_value, fill_tolerance
+        Also treat as "no imagery" the pixels whose every colour (non-alpha) band is within
+        ``fill_tolerance`` of ``fill_value``: for mosaics painted white or black outside the footprint
+        with an opaque alpha (the WebODM sample needs ``255``, tolerance ``5``).
+
+    Returns
+    -------
+    info
+        As from :func:`inspect_raster`.
+    mask
+        ``uint8`` array, 1 where there is imagery (nodata / alpha / per-dataset mask honoured), row 0 at the
+        top (north); ``None`` when every pixel is valid (no nodata, no alpha: nothing is read).
+    transform
+        Affine of the decimated mask, ``pixel (col, row) -> raster CRS``.
+
+    Raises
+    ------
+    RasterError
+        As :func:`inspect_raster`, or when the pixel data cannot be decoded (corrupt / truncated).
+    """
+    p = _checked_path(path)
+    with open_geotiff(p) as ds:
+        info = _info_from_dataset(ds, p.name, max_pixels)
+        _check_blocks(ds, p.stat().st_size, p.name)
+        rows = max(1, min(int(out_shape[0]), ds.height))
+        cols = max(1, min(int(out_shape[1]), ds.width))
+        transform = ds.transform * Affine.scale(ds.width / cols, ds.height / rows)
+        all_valid = all(MaskFlags.all_valid in flags for flags in ds.mask_flag_enums)
+        if all_valid and fill_value is None:
+            try:  # decode one block so a corrupt payload is caught even when no mask is needed
+                h, w = ds.block_shapes[0]
+                ds.read(1, window=((0, min(h, ds.height)), (0, min(w, ds.width))))
+            except RasterioError as exc:
+                raise RasterError(f"{p.name!r} has corrupt image data; re-export the GeoTIFF") from exc
+            return info, None, transform
+        budget = DEFAULT_MAX_READ_BYTES if max_read_bytes is None else int(max_read_bytes)
+        need = rows * cols * ds.count * np.dtype(ds.dtypes[0]).itemsize
+        if need > budget:
+            raise RasterError(
+                f"reading the footprint of {p.name!r} at {rows} x {cols} would take {need} bytes, over the "
+                f"budget of {budget}; use a smaller planning grid"
+            )
+        try:
+            mask = ds.dataset_mask(out_shape=(rows, cols)) > 0
+            if fill_value is not None:
+                colour = [i + 1 for i, ci in enumerate(ds.colorinterp) if ci.name != "alpha"]
+                px = ds.read(colour, out_shape=(len(colour), rows, cols)).astype(np.float64)
+                mask &= ~np.all(np.abs(px - float(fill_value)) <= float(fill_tolerance), axis=0)
+        except RasterioError as exc:
+            raise RasterError(
+                f"{p.name!r} has corrupt or truncated image data; re-export or re-upload the GeoTIFF"
+            ) from exc
+    return info, mask.astype(np.uint8), transform
+
+
+def write_information_map(path: str | os.PathLike[str], grid: npt.ArrayLike, georef: Georeference) -> Path:
+    """Write a planner grid (row 0 south) as a float32 single-band GeoTIFF in the working CRS.
+
+    Parameters
+    ----------
+    path
+        Output file.
+    grid
+        ``(ny, nx)`` values, row 0 at y = 0 (south); flipped to north-up for the file.
+    georef
+        Gives the CRS and the affine ``pixel -> CRS`` (:attr:`Georeference.grid_transform`).
+    """
+    arr = georef.grid_to_raster(np.asarray(grid, dtype=np.float32))
+    if arr.shape != georef.shape:
+        raise ValueError(f"grid shape {arr.shape} does not match the georeference {georef.shape}")
+    out = Path(path)
+    with (
+        gdal_env(),
+        rasterio.open(
+            out,
+            "w",
+            driver="GTiff",
+            width=arr.shape[1],
+            height=arr.shape[0],
+            count=1,
+            dtype="float32",
+            crs=georef.crs,
+            transform=georef.grid_transform,
+            compress="deflate",
+        ) as dst,
+    ):
+        dst.write(arr, 1)
+        dst.update_tags(1, CONTENT="information map, normalised to sum 1 over the valid footprint")
+        dst.set_band_description(1, "information")
+    return out
+
+
+def read_json_file(path: str | os.PathLike[str]) -> Any:
+    """Parse a JSON file (UTF-8), raising :class:`InvalidGeometryError` with the position on bad JSON."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise GeoError(f"cannot read {p.name!r}: {exc.strerror}") from exc
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InvalidGeometryError(f"{p.name!r} is not valid JSON: {exc.msg} at line {exc.lineno}") from exc
+
+
+def read_team_file(path: str | os.PathLike[str]) -> Any:
+    """Parse a team file: JSON, or YAML when the suffix is ``.yaml`` / ``.yml``."""
+    p = Path(path)
+    if p.suffix.lower() in {".yaml", ".yml"}:
+        import yaml
+
+        try:
+            return yaml.safe_load(p.read_text(encoding="utf-8"))
+        except OSError as exc:
+            raise GeoError(f"cannot read {p.name!r}: {exc.strerror}") from exc
+        except yaml.YAMLError as exc:
+            raise GeoError(f"{p.name!r} is not valid YAML: {exc}") from exc
+    return read_json_file(p)
+
+
+def write_json_file(path: str | os.PathLike[str], obj: Any, *, indent: int | None = None) -> Path:
+    """Write ``obj`` as UTF-8 JSON (NaN refused)."""
+    out = Path(path)
+    out.write_text(json.dumps(obj, indent=indent, allow_nan=False) + "\n", encoding="utf-8")
+    return out

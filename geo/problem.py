@@ -1,0 +1,108 @@
+"""Compose a scene and a team into the planner's problem (:class:`planner.spec.ProblemSpec`)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from geo.errors import InvalidGeometryError
+from geo.scene import Scene
+from planner.spec import ProblemSpec
+
+
+def grid_to_lists(grid: np.ndarray, decimals: int = 12) -> list[list[float]]:
+    """A planner grid (row 0 south) as JSON-ready nested lists (values rounded to ``decimals``)."""
+    return [[float(v) for v in row] for row in np.round(np.asarray(grid, dtype=np.float64), decimals)]
+
+
+def scene_to_problem(
+    scene: Scene,
+    team: Sequence[Mapping[str, Any]],
+    *,
+    method: str,
+    horizon_steps: int,
+    dt: float,
+    seed: int,
+    n_coefficients: int = 10,
+    starts: Sequence[Sequence[float]] | None = None,
+    options: Mapping[str, Any] | None = None,
+    use_regions: bool = True,
+) -> ProblemSpec:
+    """Build the planning problem: the scene's map and domain, the team with each type's start sets.
+
+    Parameters
+    ----------
+    scene
+        From :func:`geo.build_scene`.
+    team
+        Team entries as in the problem file (``name``, ``count``, ``motion``, optional ``sensor``), without
+        ``start_candidates`` / ``start_regions``: those come from the scene's start zones.
+    method
+        One of :data:`planner.spec.METHODS`.
+    horizon_steps, dt
+        Samples per robot (start included) and seconds between samples.
+    seed
+        Random seed of the planner.
+    n_coefficients
+        Cosine coefficients per axis.
+    starts
+        For method ``"fixed"``: one ``[x, y]`` per robot in team order, in domain metres.
+    options
+        Solver options (:class:`planner.spec.SolverOptions` fields).
+    use_regions
+        True (default): polygon zones become ``start_regions`` and point zones ``start_candidates``.
+        False: the points sampled inside the regions are appended to ``start_candidates`` instead of the
+        regions (for methods that only pick among points).
+
+    Returns
+    -------
+    planner.spec.ProblemSpec
+        Validated; ``start_ref`` indices of the plan refer to each type's ``start_candidates`` /
+        ``start_regions`` in the order of :attr:`geo.zones.TypeCandidates` (zone names in
+        ``point_zones`` / ``region_zones``, then ``sample_zones``).
+
+    Raises
+    ------
+    NoStartZoneError
+        A team type has no start zone inside the footprint.
+    InvalidGeometryError
+        A team entry already carries start sets.
+    pydantic.ValidationError
+        The composed problem is invalid (names the field).
+    """
+    entries: list[dict[str, Any]] = []
+    for i, t in enumerate(team):
+        entry = dict(t)
+        if entry.get("start_candidates") or entry.get("start_regions"):
+            raise InvalidGeometryError(
+                f"team[{i}] carries start_candidates / start_regions; give start zones as GeoJSON instead"
+            )
+        name = entry.get("name")
+        if not isinstance(name, str):
+            raise InvalidGeometryError(f"team[{i}] has no 'name'; each team entry needs a robot type name")
+        tc = scene.candidates_for(name)
+        pts = [list(p) for p in tc.points]
+        if use_regions:
+            entry["start_candidates"] = pts
+            entry["start_regions"] = [list(map(list, r)) for r in tc.regions]
+        else:
+            entry["start_candidates"] = pts + [[float(x), float(y)] for x, y in tc.samples]
+            entry["start_regions"] = []
+        entries.append(entry)
+    doc: dict[str, Any] = {
+        "domain": {"width": scene.domain[0], "height": scene.domain[1]},
+        "information_map": {"grid": grid_to_lists(scene.information_map)},
+        "n_coefficients": n_coefficients,
+        "horizon_steps": horizon_steps,
+        "dt": dt,
+        "team": entries,
+        "method": method,
+        "seed": seed,
+    }
+    if starts is not None:
+        doc["starts"] = [[float(x), float(y)] for x, y in starts]
+    if options is not None:
+        doc["options"] = dict(options)
+    return ProblemSpec.model_validate(doc)

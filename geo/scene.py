@@ -1,0 +1,459 @@
+"""The scene: an orthomosaic's footprint, damage and start zones turned into a planning grid.
+
+:func:`build_scene` is the one entry point; the only file it opens is the orthomosaic (through
+:mod:`geo.io`). The information map is built as follows (all defaults in :class:`SceneOptions`):
+
+1. planning grid: the mosaic's bounds (in the local UTM zone when the mosaic is geographic) split into at
+   most ``grid`` cells on the long side (never finer than the mosaic's pixels), cells nearly square;
+2. footprint: fraction of each cell with imagery (nodata / alpha mask, read decimated, averaged);
+3. damage: each class's covered fraction of each cell (exact polygon-cell intersection areas, capped at 1);
+4. value = ``background_weight + sum_c damage_weights[c] * fraction_c`` (the damage part optionally
+   smoothed by a Gaussian of ``smoothing_m`` metres), times the footprint fraction (0 outside the imagery),
+   normalised to sum 1.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import shapely
+from affine import Affine
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+from rasterio.enums import Resampling
+from rasterio.features import shapes as _shapes
+from rasterio.warp import reproject
+
+from geo import io
+from geo.damage import DAMAGE_CLASSES, rasterize_damage, read_damage
+from geo.errors import EmptySceneError
+from geo.georef import Georeference, metres_per_unit, transform_xy, utm_crs_for
+from geo.io import RasterInfo
+from geo.zones import StartZone, TypeCandidates, build_candidates, parse_start_zones, zone_types
+
+DEFAULT_DAMAGE_WEIGHTS: dict[str, float] = {
+    "destroyed": 1.0,
+    "major_damage": 0.75,
+    "minor_damage": 0.4,
+    "unclassified": 0.3,
+    "no_damage": 0.1,
+    "background": 0.0,
+}
+"""Information weight per damage class, per unit of covered cell area (``background``: labelled
+background polygons add nothing beyond :attr:`SceneOptions.background_weight`)."""
+
+DEFAULT_BACKGROUND_WEIGHT = 0.01
+"""Information per unit cell area everywhere on the footprint, so the search still explores."""
+
+
+class SceneOptions(BaseModel):
+    """Parameters of :func:`build_scene` (all optional, documented defaults).
+
+    Attributes
+    ----------
+    grid
+        Maximum planning cells on the long side of the mosaic (default 256); never more than its pixels.
+    damage_weights
+        Weight per damage class, merged over :data:`DEFAULT_DAMAGE_WEIGHTS`.
+    background_weight
+        Weight per unit area everywhere on the footprint (default 0.01).
+    smoothing_m
+        Standard deviation in metres of a Gaussian blur of the damage part (0 = none).
+    label_property
+        GeoJSON property holding the damage label (default: ``label``, ``damage``, ``subtype``, ``class``...).
+    label_table
+        Label -> class overrides merged over :data:`geo.damage.DEFAULT_LABEL_TABLE`.
+    damage_crs, start_zones_crs
+        Force the CRS of GeoJSON damage / start-zone coordinates (default: ``crs`` member, else CRS84).
+    prefer_pixels
+        CRASAR files: use ``pixels`` (through the mosaic affine) rather than the ``EPSG:4326`` rings.
+    max_pixels, max_read_bytes
+        Budgets on the mosaic's pixel count and on one decimated read (see :mod:`geo.io`).
+    fill_value, fill_tolerance
+        Treat pixels whose every colour band is within ``fill_tolerance`` of ``fill_value`` as no imagery
+        (mosaics painted white / black outside the footprint; default off).
+    footprint_supersample
+        The footprint mask is read at this many times the planning resolution (default 4).
+    samples_per_region
+        Candidate points sampled inside each start region (for display and point-based planning).
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    grid: int = Field(default=256, ge=2, le=2048)
+    damage_weights: dict[str, float] = Field(default_factory=dict)
+    background_weight: float = Field(default=DEFAULT_BACKGROUND_WEIGHT, ge=0)
+    smoothing_m: float = Field(default=0.0, ge=0)
+    label_property: str | None = None
+    label_table: dict[str, str] | None = None
+    damage_crs: str | None = None
+    start_zones_crs: str | None = None
+    prefer_pixels: bool = True
+    max_pixels: int | None = Field(default=None, ge=1)
+    max_read_bytes: int | None = Field(default=None, ge=1)
+    fill_value: float | None = None
+    fill_tolerance: float = Field(default=0.0, ge=0)
+    footprint_supersample: int = Field(default=4, ge=1, le=16)
+    samples_per_region: int = Field(default=8, ge=1, le=256)
+
+    @field_validator("damage_weights")
+    @classmethod
+    def _weights(cls, v: dict[str, float]) -> dict[str, float]:
+        for k, w in v.items():
+            if k not in DAMAGE_CLASSES:
+                raise ValueError(f"unknown damage class {k!r}; use one of {list(DAMAGE_CLASSES)}")
+            if not (math.isfinite(w) and w >= 0):
+                raise ValueError(f"damage weight for {k!r} must be finite and non-negative")
+        return v
+
+    def weights(self) -> dict[str, float]:
+        """The effective class weights (defaults with overrides)."""
+        return {**DEFAULT_DAMAGE_WEIGHTS, **self.damage_weights}
+
+
+@dataclass
+class Scene:
+    """A prepared planning scene.
+
+    Attributes
+    ----------
+    information_map
+        ``(ny, nx)`` float64, row 0 at y = 0 (south), sums to 1, 0 where there is no imagery.
+    footprint
+        ``(ny, nx)`` fraction of each cell covered by valid imagery, same orientation.
+    domain
+        ``(width_m, height_m)``.
+    georef
+        Domain metres <-> working CRS <-> WGS84.
+    candidates
+        Start sets per robot type (domain metres), for the types given to :func:`build_scene`.
+    zones
+        The parsed start zones (``None``: no file given, every type starts anywhere on the footprint).
+    footprint_geometry
+        The valid footprint as a shapely polygon in domain metres, shrunk by one mask pixel so that a start
+        inside it is on imagery.
+    report
+        What was read, repaired and dropped (JSON-ready).
+    raster
+        The orthomosaic's header.
+    """
+
+    information_map: npt.NDArray[np.float64]
+    footprint: npt.NDArray[np.float64]
+    domain: tuple[float, float]
+    georef: Georeference
+    candidates: dict[str, TypeCandidates]
+    zones: list[StartZone] | None
+    footprint_geometry: Any
+    report: dict[str, Any]
+    raster: RasterInfo
+    options: SceneOptions = field(default_factory=SceneOptions)
+
+    def candidates_for(self, robot_type: str) -> TypeCandidates:
+        """The start set of ``robot_type``, building it from the zones if it was not precomputed.
+
+        Raises
+        ------
+        NoStartZoneError
+            The type has no zone inside the footprint.
+        """
+        if robot_type not in self.candidates:
+            self.candidates.update(self._build_candidates([robot_type])[0])
+        return self.candidates[robot_type]
+
+    def _build_candidates(self, names: list[str]) -> tuple[dict[str, TypeCandidates], dict[str, Any]]:
+        zones = self.zones
+        if zones is None:
+            zones = [StartZone("footprint", None, self.footprint_geometry, "domain")]
+            cands, rep = build_candidates(
+                zones,
+                names,
+                footprint=self.footprint_geometry,
+                to_domain=lambda xy: xy,
+                working_crs="domain",
+                width=self.domain[0],
+                height=self.domain[1],
+                samples_per_region=self.options.samples_per_region,
+            )
+            return cands, rep
+        return build_candidates(
+            zones,
+            names,
+            footprint=self.footprint_geometry,
+            to_domain=self.georef.crs_to_domain,
+            working_crs=self.georef.crs,
+            width=self.domain[0],
+            height=self.domain[1],
+            samples_per_region=self.options.samples_per_region,
+        )
+
+    def write_information_map(self, path: str | os.PathLike[str]) -> str:
+        """Write :attr:`information_map` as a float32 GeoTIFF in the working CRS; returns the path."""
+        return str(io.write_information_map(path, self.information_map, self.georef))
+
+    def candidates_geojson(self) -> dict[str, Any]:
+        """The footprint, start regions, point candidates and sampled points as RFC 7946 GeoJSON."""
+        from geo.output import candidates_feature_collection
+
+        return candidates_feature_collection(self)
+
+
+def _planning_shape(width_m: float, height_m: float, grid: int, max_px: int) -> tuple[int, int]:
+    n_long = max(2, min(int(grid), int(max_px)))
+    if width_m >= height_m:
+        return max(2, round(n_long * height_m / width_m)), n_long
+    return n_long, max(2, round(n_long * width_m / height_m))
+
+
+def _densified_box_ring(bounds: tuple[float, float, float, float], n: int = 32) -> npt.NDArray[np.float64]:
+    left, bottom, right, top = bounds
+    xs = np.linspace(left, right, n)
+    ys = np.linspace(bottom, top, n)
+    return np.concatenate(
+        [
+            np.column_stack([xs, np.full(n, bottom)]),
+            np.column_stack([np.full(n, right), ys]),
+            np.column_stack([xs[::-1], np.full(n, top)]),
+            np.column_stack([np.full(n, left), ys[::-1]]),
+        ]
+    )
+
+
+def build_scene(
+    orthomosaic_path: str | os.PathLike[str],
+    *,
+    damage: Any = None,
+    start_zones: Any = None,
+    team_names: list[str] | None = None,
+    options: SceneOptions | None = None,
+) -> Scene:
+    """Build a planning scene from an orthomosaic, damage annotations and start zones.
+
+    Parameters
+    ----------
+    orthomosaic_path
+        Local GeoTIFF (RGB, RGBA, panchromatic or DSM; projected, or geographic -> local UTM).
+    damage
+        Parsed damage JSON (CRASAR array, GeoJSON FeatureCollection or xBD labels), or ``None`` for a map
+        that is uniform over the footprint.
+    start_zones
+        Parsed start-zone GeoJSON, or ``None`` (every type may start anywhere on the footprint).
+    team_names
+        Robot types to build candidate sets for (default: the types the zones name).
+    options
+        :class:`SceneOptions`.
+
+    Raises
+    ------
+    RasterError
+        The orthomosaic is refused (see :func:`geo.io.inspect_raster`).
+    InvalidGeometryError, CRSError
+        Unreadable damage or start zones.
+    EmptySceneError
+        No valid footprint, or every damage polygon was dropped, or the map is all zero.
+    NoStartZoneError
+        A type has no start zone inside the footprint.
+    """
+    opts = options or SceneOptions()
+    info = io.inspect_raster(orthomosaic_path, max_pixels=opts.max_pixels)
+    if info.is_geographic:
+        lon = (info.bounds_wgs84[0] + info.bounds_wgs84[2]) / 2
+        lat = (info.bounds_wgs84[1] + info.bounds_wgs84[3]) / 2
+        working = utm_crs_for(lon, lat)
+        ring = transform_xy(info.crs, working, _densified_box_ring(info.bounds))
+        wb = (
+            float(ring[:, 0].min()),
+            float(ring[:, 1].min()),
+            float(ring[:, 0].max()),
+            float(ring[:, 1].max()),
+        )
+    else:
+        working = info.crs
+        wb = info.bounds
+    unit = metres_per_unit(working)
+    width_m, height_m = (wb[2] - wb[0]) * unit, (wb[3] - wb[1]) * unit
+    ny, nx = _planning_shape(width_m, height_m, opts.grid, max(info.width, info.height))
+    georef = Georeference(
+        crs=working, origin=(wb[0], wb[1]), width_m=width_m, height_m=height_m, shape=(ny, nx), unit_m=unit
+    )
+    scale = min(1.0, max(ny, nx) * opts.footprint_supersample / max(info.width, info.height))
+    out_shape = (max(1, round(info.height * scale)), max(1, round(info.width * scale)))
+    _, mask, mask_transform = io.read_valid_mask(
+        orthomosaic_path,
+        out_shape=out_shape,
+        max_pixels=opts.max_pixels,
+        max_read_bytes=opts.max_read_bytes,
+        fill_value=opts.fill_value,
+        fill_tolerance=opts.fill_tolerance,
+    )
+    domain_box = shapely.box(0.0, 0.0, width_m, height_m)
+    fp_frac, fp_full, fp_safe = _footprint(info, mask, mask_transform, georef, domain_box)
+
+    report: dict[str, Any] = {
+        "raster": info.to_dict(),
+        "georeference": georef.to_dict(),
+        "grid": [ny, nx],
+        "valid_fraction": float(fp_frac.mean()),
+    }
+
+    # --- damage -> per-class covered fractions (raster orientation in domain metres, then flipped)
+    dx, dy = georef.cell_size_m
+    grid_tf = Affine(dx, 0.0, 0.0, 0.0, -dy, height_m)  # pixel (col, row) -> domain metres, row 0 north
+    weights = opts.weights()
+    damage_part = np.zeros((ny, nx), dtype=np.float64)
+    if damage is not None:
+        ds = read_damage(
+            damage,
+            target_crs=working,
+            pixel_transform=info.affine,
+            pixel_crs=info.crs,
+            label_property=opts.label_property,
+            label_table=opts.label_table,
+            crs=opts.damage_crs,
+            prefer_pixels=opts.prefer_pixels,
+        )
+        geoms = np.asarray(shapely.transform(ds.geometries, georef.crs_to_domain), dtype=object)
+        shapely.prepare(fp_full)
+        inside = shapely.intersects(fp_full, geoms) if len(geoms) else np.zeros(0, dtype=bool)
+        drep = dict(ds.report)
+        drep["dropped_outside"] = int((~inside).sum())
+        drep["used"] = int(inside.sum())
+        report["damage"] = drep
+        if not inside.any():
+            raise EmptySceneError(
+                f"none of the {drep['read']} damage polygons lies on the orthomosaic's imagery (all dropped: "
+                f"{drep['dropped_outside']} outside, {drep['dropped_invalid']} invalid); check that the "
+                "annotations belong to this orthomosaic and their CRS"
+            )
+        geoms, classes = geoms[inside], ds.classes[inside]
+        for cls in DAMAGE_CLASSES:
+            sel = classes == cls
+            if not sel.any() or weights[cls] == 0:
+                continue
+            frac = rasterize_damage(geoms[sel], transform=grid_tf, out_shape=(ny, nx))
+            damage_part += weights[cls] * np.minimum(frac, 1.0)
+        damage_part = np.flipud(damage_part)
+        if opts.smoothing_m > 0:
+            from scipy.ndimage import gaussian_filter
+
+            damage_part = gaussian_filter(
+                damage_part, sigma=(opts.smoothing_m / dy, opts.smoothing_m / dx), mode="constant"
+            )
+    else:
+        report["damage"] = None
+    value = (opts.background_weight + damage_part) * fp_frac
+    total = float(value.sum())
+    if not (total > 0 and math.isfinite(total)):
+        raise EmptySceneError(
+            "the information map is all zero (no damage weight and no background on the footprint); raise "
+            "background_weight or the damage weights"
+        )
+    info_map = value / total
+
+    zones = None
+    if start_zones is not None:
+        zones = parse_start_zones(start_zones, crs=opts.start_zones_crs)
+    names = list(team_names) if team_names is not None else (zone_types(zones) if zones else [])
+    scene = Scene(
+        information_map=info_map,
+        footprint=fp_frac,
+        domain=(width_m, height_m),
+        georef=georef,
+        candidates={},
+        zones=zones,
+        footprint_geometry=fp_safe,
+        report=report,
+        raster=info,
+        options=opts,
+    )
+    cands, zrep = scene._build_candidates(names)
+    scene.candidates = cands
+    report["start_zones"] = zrep if zones is not None else None
+    report["message"] = summary_message(report)
+    return scene
+
+
+def _footprint(
+    info: RasterInfo,
+    mask: npt.NDArray[np.uint8] | None,
+    mask_transform: Affine,
+    georef: Georeference,
+    domain_box: Any,
+) -> tuple[npt.NDArray[np.float64], Any, Any]:
+    """Footprint fraction per planning cell (row 0 south), the footprint polygon and a shrunk safe one.
+
+    Polygons are in domain metres. The safe polygon is the footprint eroded by one decimated mask pixel
+    and simplified by half a pixel, so it lies inside the imagery.
+    """
+    ny, nx = georef.shape
+    if mask is None and not info.is_geographic:
+        return np.ones((ny, nx)), domain_box, domain_box
+    if mask is None:  # geographic and all valid: the decimated grid of ones still has to be reprojected
+        rows = max(1, round(info.height * info.affine.e / mask_transform.e))
+        cols = max(1, round(info.width * info.affine.a / mask_transform.a))
+        src = np.ones((rows, cols), dtype=np.uint8)
+    else:
+        src = mask
+    dst = np.zeros((ny, nx), dtype=np.float32)
+    reproject(
+        source=src.astype(np.float32),
+        destination=dst,
+        src_transform=mask_transform,
+        src_crs=info.crs,
+        dst_transform=georef.grid_transform,
+        dst_crs=georef.crs,
+        resampling=Resampling.average,
+        src_nodata=np.nan,
+        dst_nodata=np.nan,
+    )
+    frac = np.flipud(np.nan_to_num(dst, nan=0.0).astype(np.float64))
+    frac = np.clip(frac, 0.0, 1.0)
+    frac[frac < 1e-6] = 0.0
+    polys = [
+        shapely.geometry.shape(g)
+        for g, v in _shapes(src, mask=src.astype(bool), transform=mask_transform)
+        if v
+    ]
+    if not polys:
+        raise EmptySceneError(
+            "the orthomosaic has no valid pixels (all nodata / transparent); nothing to search"
+        )
+    fp = shapely.union_all(polys)
+    px_src = max(abs(mask_transform.a), abs(mask_transform.e))
+    if info.is_geographic:
+        fp = shapely.segmentize(fp, px_src * 4)
+        fp = shapely.transform(fp, lambda xy: transform_xy(info.crs, georef.crs, xy))
+        px = px_src * 111_320.0
+    else:
+        px = px_src * georef.unit_m
+    fp = shapely.transform(fp, georef.crs_to_domain).intersection(domain_box)
+    safe = fp.buffer(-px, join_style="mitre").simplify(px * 0.5)
+    if safe.is_empty:
+        safe = fp
+    if fp.is_empty or frac.sum() <= 0:
+        raise EmptySceneError("the orthomosaic's valid footprint is empty at the planning resolution")
+    return frac, fp, safe
+
+
+def summary_message(report: dict[str, Any]) -> str:
+    """One user-facing line: polygons read / repaired / dropped and zones outside the footprint."""
+    parts: list[str] = []
+    d = report.get("damage")
+    if d:
+        dropped = sum(int(d.get(k, 0)) for k in d if k.startswith("dropped_"))
+        parts.append(
+            f"damage: {d['read']} polygons read, {d['repaired']} repaired, {dropped} dropped "
+            f"({d.get('dropped_outside', 0)} outside the imagery), {d.get('used', 0)} used"
+        )
+        if d.get("unknown_labels"):
+            parts.append(f"unknown labels counted as unclassified: {sorted(d['unknown_labels'])[:5]}")
+    else:
+        parts.append("no damage annotations: uniform information over the footprint")
+    z = report.get("start_zones")
+    if z and z.get("zones_outside_footprint"):
+        parts.append(f"start zones outside the imagery, ignored: {z['zones_outside_footprint'][:5]}")
+    return "; ".join(parts)

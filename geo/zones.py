@@ -1,0 +1,336 @@
+"""Start zones: which robot types may start where, and the candidate sets handed to the planner.
+
+A start-zone file is a GeoJSON FeatureCollection of Polygon / MultiPolygon / Point / MultiPoint features in
+CRS84 (or a legacy ``crs`` member, or a CRS given by the caller). Properties:
+
+- ``robot_types``: a list of team-entry names (or one name as a string) allowed to start there; absent or
+  ``null`` means every type;
+- ``name``: optional zone name (default ``"zone-<i>"``, ``i`` the feature index); it is carried onto each
+  robot's trajectory as ``start_zone``.
+
+Polygon zones are clipped to the valid footprint and split into simple polygons without holes (the
+planner's ``start_regions``); point zones inside the footprint become ``start_candidates``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import shapely
+from shapely.geometry import shape as _shape
+from shapely.geometry.polygon import orient
+
+from geo.damage import geojson_crs, repair_polygons
+from geo.errors import CRSError, InvalidGeometryError, NoStartZoneError
+from geo.georef import transform_xy
+
+
+@dataclass(frozen=True)
+class StartZone:
+    """One start zone, in the coordinates it was read in.
+
+    Attributes
+    ----------
+    name
+        Zone name (``start_zone`` on the trajectories).
+    robot_types
+        Names of the types allowed to start here; ``None`` = every type.
+    geometry
+        Shapely Polygon / MultiPolygon / Point / MultiPoint.
+    crs
+        CRS of :attr:`geometry`.
+    """
+
+    name: str
+    robot_types: tuple[str, ...] | None
+    geometry: Any
+    crs: str
+
+    def allows(self, robot_type: str) -> bool:
+        """Whether a robot of type ``robot_type`` may start in this zone."""
+        return self.robot_types is None or robot_type in self.robot_types
+
+
+@dataclass
+class TypeCandidates:
+    """The allowed start set of one robot type, in domain metres (x east, y north, origin lower-left).
+
+    Attributes
+    ----------
+    name
+        Robot type (team entry) name.
+    regions
+        Simple polygons (lists of ``[x, y]`` vertices, counter-clockwise, not closed, no holes): the
+        planner's ``start_regions``.
+    region_zones
+        Zone name of each region.
+    points
+        Point zones inside the footprint: the planner's ``start_candidates``.
+    point_zones
+        Zone name of each point.
+    samples
+        ``(N, 2)`` points sampled inside the regions (for display, or as candidates).
+    sample_zones
+        Zone name of each sample.
+    """
+
+    name: str
+    regions: list[list[list[float]]] = field(default_factory=list)
+    region_zones: list[str] = field(default_factory=list)
+    points: list[list[float]] = field(default_factory=list)
+    point_zones: list[str] = field(default_factory=list)
+    samples: npt.NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
+    sample_zones: list[str] = field(default_factory=list)
+
+
+def parse_start_zones(obj: Any, *, crs: str | None = None) -> list[StartZone]:
+    """Read a start-zone GeoJSON FeatureCollection.
+
+    Parameters
+    ----------
+    obj
+        Parsed GeoJSON (FeatureCollection or a single Feature).
+    crs
+        CRS of the coordinates; default the legacy ``crs`` member, else CRS84.
+
+    Raises
+    ------
+    InvalidGeometryError
+        Not a FeatureCollection, a feature without a usable geometry, bad ``robot_types``, coordinates out of
+        lon/lat range.
+    """
+    if not isinstance(obj, dict) or obj.get("type") not in ("FeatureCollection", "Feature"):
+        raise InvalidGeometryError("start zones must be a GeoJSON FeatureCollection of polygons or points")
+    src = crs or geojson_crs(obj)
+    feats = [obj] if obj["type"] == "Feature" else obj.get("features")
+    if not isinstance(feats, list) or not feats:
+        raise InvalidGeometryError("the start-zone FeatureCollection has no features; draw at least one zone")
+    zones: list[StartZone] = []
+    for i, f in enumerate(feats):
+        if not isinstance(f, dict) or not isinstance(f.get("geometry"), dict):
+            raise InvalidGeometryError(f"start zone feature {i} has no geometry")
+        g = f["geometry"]
+        if g.get("type") not in ("Polygon", "MultiPolygon", "Point", "MultiPoint"):
+            raise InvalidGeometryError(
+                f"start zone feature {i} is a {g.get('type')!r}; "
+                "use Polygon, MultiPolygon, Point or MultiPoint"
+            )
+        try:
+            geom = _shape(g)
+        except (ValueError, TypeError, AttributeError, IndexError, shapely.errors.GEOSException) as exc:
+            raise InvalidGeometryError(f"start zone feature {i} has malformed coordinates") from exc
+        if geom.is_empty:
+            raise InvalidGeometryError(f"start zone feature {i} is empty")
+        props = f.get("properties") or {}
+        types = props.get("robot_types")
+        if types is None:
+            rt: tuple[str, ...] | None = None
+        elif isinstance(types, str):
+            rt = (types,)
+        elif isinstance(types, list) and all(isinstance(t, str) for t in types):
+            rt = tuple(types)
+        else:
+            raise InvalidGeometryError(
+                f"start zone feature {i}: 'robot_types' must be a list of robot type names, e.g. [\"uav\"]"
+            )
+        name = props.get("name")
+        zones.append(StartZone(str(name) if name not in (None, "") else f"zone-{i}", rt, geom, src))
+    _check_lonlat(zones)
+    return zones
+
+
+def _check_lonlat(zones: Sequence[StartZone]) -> None:
+    import pyproj
+
+    for z in zones:
+        if pyproj.CRS.from_user_input(z.crs).is_geographic:
+            x0, y0, x1, y1 = z.geometry.bounds
+            if x0 < -180 or x1 > 180 or y0 < -90 or y1 > 90:
+                raise CRSError(
+                    f"start zone {z.name!r} has coordinates outside lon/lat range; GeoJSON positions are "
+                    "[lon, lat] in CRS84, or add a 'crs' member naming their projected CRS"
+                )
+
+
+def simple_parts(geom: Any) -> list[Any]:
+    """Split a (Multi)Polygon into simple polygons without holes covering exactly the same area.
+
+    A polygon with holes is cut by a vertical line through a point inside its first hole, and each piece
+    is split again until none has holes; no area is added (a hole never becomes startable).
+    """
+    out: list[Any] = []
+    stack = [p for p in shapely.get_parts(geom) if p.geom_type == "Polygon" and p.area > 0]
+    while stack:
+        p = stack.pop()
+        if not p.interiors:
+            out.append(orient(p, 1.0))
+            continue
+        x = shapely.Polygon(p.interiors[0]).representative_point().x
+        minx, miny, maxx, maxy = p.bounds
+        for half in (
+            shapely.box(minx - 1, miny - 1, x, maxy + 1),
+            shapely.box(x, miny - 1, maxx + 1, maxy + 1),
+        ):
+            piece = p.intersection(half)
+            stack.extend(q for q in shapely.get_parts(piece) if q.geom_type == "Polygon" and q.area > 0)
+    return out
+
+
+def _ring(poly: Any, width: float, height: float, decimals: int = 6) -> list[list[float]]:
+    xy = np.asarray(poly.exterior.coords)[:-1]
+    xy = np.round(xy, decimals)
+    xy[:, 0] = np.clip(xy[:, 0], 0.0, width)
+    xy[:, 1] = np.clip(xy[:, 1], 0.0, height)
+    return [[float(a), float(b)] for a, b in xy]
+
+
+def sample_region(poly: Any, n: int, rng_seed: int = 0) -> npt.NDArray[np.float64]:
+    """Up to ``n`` well-spread points strictly inside a polygon (its representative point first)."""
+    pts = [np.asarray(poly.representative_point().coords[0])]
+    if n > 1:
+        minx, miny, maxx, maxy = poly.bounds
+        k = max(2, int(np.ceil(np.sqrt(4 * n))))
+        gx, gy = np.meshgrid(np.linspace(minx, maxx, k + 2)[1:-1], np.linspace(miny, maxy, k + 2)[1:-1])
+        xs, ys = gx.ravel(), gy.ravel()
+        inside = shapely.contains_xy(poly, xs, ys)
+        cand = np.column_stack([xs[inside], ys[inside]])
+        if len(cand):
+            step = max(1, len(cand) // (n - 1))
+            pts.extend(cand[::step][: n - 1])
+    return np.asarray(pts, dtype=np.float64)
+
+
+def build_candidates(
+    zones: Sequence[StartZone],
+    team_names: Sequence[str],
+    *,
+    footprint: Any,
+    to_domain: Callable[[npt.NDArray[np.float64]], npt.NDArray[np.float64]],
+    working_crs: str,
+    width: float,
+    height: float,
+    samples_per_region: int = 8,
+) -> tuple[dict[str, TypeCandidates], dict[str, Any]]:
+    """Clip start zones to the footprint and group them per robot type, in domain metres.
+
+    Parameters
+    ----------
+    zones
+        From :func:`parse_start_zones`.
+    team_names
+        The robot types to build candidate sets for.
+    footprint
+        The valid footprint, a shapely polygon in domain metres.
+    to_domain
+        Working-CRS coordinates ``(N, 2)`` -> domain metres.
+    working_crs
+        The scene's CRS (zones are reprojected to it first).
+    width, height
+        Domain extent in metres (vertices are clipped to it against rounding).
+    samples_per_region
+        Points sampled inside each region (:attr:`TypeCandidates.samples`).
+
+    Returns
+    -------
+    candidates, report
+        One :class:`TypeCandidates` per name, and counts of zones used / outside the footprint.
+
+    Raises
+    ------
+    NoStartZoneError
+        A type has no zone (or none inside the footprint); the message names the type.
+    """
+    clipped: list[tuple[StartZone, list[Any], list[list[float]]]] = []
+    outside: list[str] = []
+    for z in zones:
+
+        def fn(xy: npt.NDArray[np.float64], src: str = z.crs) -> npt.NDArray[np.float64]:
+            return to_domain(transform_xy(src, working_crs, xy))
+
+        g = shapely.transform(z.geometry, fn)
+        polys: list[Any] = []
+        pts: list[list[float]] = []
+        if g.geom_type in ("Point", "MultiPoint"):
+            for p in shapely.get_parts(g):
+                if footprint.covers(p):
+                    pts.append([float(np.clip(p.x, 0, width)), float(np.clip(p.y, 0, height))])
+        else:
+            fixed, _rep, keep = repair_polygons(np.asarray([g, None], dtype=object)[:-1])
+            if keep[0]:
+                inter = fixed[0].intersection(footprint)
+                polys = simple_parts(inter)
+        if not polys and not pts:
+            outside.append(z.name)
+        clipped.append((z, polys, pts))
+    cands: dict[str, TypeCandidates] = {}
+    for name in team_names:
+        tc = TypeCandidates(name=name)
+        samples: list[npt.NDArray[np.float64]] = []
+        for z, polys, pts in clipped:
+            if not z.allows(name):
+                continue
+            for p in polys:
+                tc.regions.append(_ring(p, width, height))
+                tc.region_zones.append(z.name)
+                s = sample_region(p, samples_per_region)
+                samples.append(s)
+                tc.sample_zones.extend([z.name] * len(s))
+            for pt in pts:
+                tc.points.append(pt)
+                tc.point_zones.append(z.name)
+        if not tc.regions and not tc.points:
+            named = [z.name for z in zones if z.allows(name)]
+            if not named:
+                msg = (
+                    f"robot type {name!r} has no start zone: no zone lists it in 'robot_types'; add "
+                    f"{name!r} to a zone's robot_types or draw a zone without robot_types"
+                )
+            else:
+                msg = (
+                    f"robot type {name!r} has no start zone inside the orthomosaic's valid footprint (its "
+                    f"zones {named[:5]} lie outside the imagery); move or redraw them over the mosaic"
+                )
+            raise NoStartZoneError(name, msg)
+        tc.samples = np.concatenate(samples) if samples else np.zeros((0, 2))
+        cands[name] = tc
+    known = set(team_names)
+    unknown_types = sorted({t for z in zones if z.robot_types for t in z.robot_types} - known)
+    report = {
+        "zones": len(zones),
+        "zones_outside_footprint": outside,
+        "zone_types_not_in_team": unknown_types,
+    }
+    return cands, report
+
+
+def zone_types(zones: Sequence[StartZone]) -> list[str]:
+    """Robot type names mentioned by the zones, in first-seen order."""
+    seen: dict[str, None] = {}
+    for z in zones:
+        for t in z.robot_types or ():
+            seen.setdefault(t, None)
+    return list(seen)
+
+
+def region_geometry(ring: Sequence[Sequence[float]]) -> Any:
+    """A planner region (list of ``[x, y]``) as a shapely Polygon."""
+    return shapely.Polygon(ring)
+
+
+def zone_name_at(cands: TypeCandidates, xy: Sequence[float]) -> str | None:
+    """Name of the region or point zone of ``cands`` at (or nearest to) domain point ``xy``."""
+    best: tuple[float, str] | None = None
+    p = shapely.Point(float(xy[0]), float(xy[1]))
+    for ring, zn in zip(cands.regions, cands.region_zones, strict=True):
+        d = float(shapely.distance(shapely.Polygon(ring), p))
+        if best is None or d < best[0]:
+            best = (d, zn)
+    for pt, zn in zip(cands.points, cands.point_zones, strict=True):
+        d = float(np.hypot(pt[0] - xy[0], pt[1] - xy[1]))
+        if best is None or d < best[0]:
+            best = (d, zn)
+    return None if best is None else best[1]

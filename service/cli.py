@@ -14,6 +14,7 @@ from collections.abc import Sequence
 COMMAND_MODULES: tuple[str, ...] = (
     "service.cli_plan",
     "service.cli_server",
+    "service.cli_geo",
 )
 
 

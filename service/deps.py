@@ -1,4 +1,8 @@
-"""FastAPI dependencies as ``Annotated`` aliases: settings, stores, dispatcher and the caller's identity."""
+"""FastAPI dependencies as ``Annotated`` aliases: settings, stores, dispatcher and the caller's identity.
+
+They are ``async`` because none of them blocks: FastAPI then calls them on the event loop instead of
+handing each one to the thread pool.
+"""
 
 from __future__ import annotations
 
@@ -16,25 +20,25 @@ from service.settings import Settings
 from service.store import JobStore
 
 
-def get_app_settings(request: Request) -> Settings:
+async def get_app_settings(request: Request) -> Settings:
     """Return the settings the app was created with."""
     settings: Settings = request.app.state.settings
     return settings
 
 
-def get_job_store(request: Request) -> JobStore:
+async def get_job_store(request: Request) -> JobStore:
     """Return the app's job store."""
     store: JobStore = request.app.state.store
     return store
 
 
-def get_artifacts(request: Request) -> ArtifactStore:
+async def get_artifacts(request: Request) -> ArtifactStore:
     """Return the app's artifact store."""
     artifacts: ArtifactStore = request.app.state.artifacts
     return artifacts
 
 
-def get_dispatcher(request: Request) -> Dispatcher:
+async def get_dispatcher(request: Request) -> Dispatcher:
     """Return the app's dispatcher."""
     dispatcher: Dispatcher = request.app.state.dispatcher
     return dispatcher
@@ -53,7 +57,7 @@ def owner_of_key(key: str) -> str:
     return hashlib.sha256(key.encode()).hexdigest()[:32]
 
 
-def get_owner(
+async def get_owner(
     settings: SettingsDep,
     credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)],
 ) -> str:

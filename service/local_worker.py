@@ -21,6 +21,15 @@ from service.settings import Settings
 logger = logging.getLogger("ergosar.worker")
 
 
+def lower_priority(increment: int) -> None:
+    """Run this process at a lower CPU priority (planning yields to the API's requests)."""
+    if increment > 0:
+        try:
+            os.nice(increment)
+        except OSError:  # pragma: no cover - not permitted
+            logger.warning("could not lower the worker's priority")
+
+
 def preload() -> None:
     """Import the heavy layers once, before the first job (and before any heartbeat thread exists)."""
     try:
@@ -38,6 +47,7 @@ def main(argv: list[str] | None = None) -> int:
         os.environ[name] = "1"
     logging.basicConfig(level=logging.INFO, format=f"%(asctime)s worker-{index} %(levelname)s %(name)s: %(message)s")
     settings = Settings.model_validate_json(os.environ[SETTINGS_ENV])
+    lower_priority(settings.worker_nice)
     preload()
     from service.jobs import run_job, worker_name
     from service.store import JobStore

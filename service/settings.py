@@ -34,6 +34,9 @@ class Settings(BaseSettings):
     broker_url: str | None = Field(default=None, description="redis://... to dispatch through Celery")
     celery_queue: str = Field(default="ergosar", min_length=1, description="Celery queue the jobs go to")
     workers: int | None = Field(default=None, ge=1, le=256, description="local worker processes; default cores")
+    worker_nice: int = Field(
+        default=10, ge=0, le=19, description="niceness of job processes: the API stays responsive under load"
+    )
     max_upload_bytes: int = Field(default=2 * 1024**3, ge=1, description="largest accepted raster upload")
     raster_max_pixels: int = Field(
         default=4_000_000_000, ge=1, description="width x height x bands budget of an uploaded raster"

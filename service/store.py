@@ -181,11 +181,11 @@ def make_engine(url: str, *, schema: str | None = None) -> Engine:
     schema
         PostgreSQL schema for the tables (unqualified tables are translated into it).
     """
-    kwargs: dict[str, Any] = {"isolation_level": "AUTOCOMMIT", "pool_pre_ping": True}
+    kwargs: dict[str, Any] = {"isolation_level": "AUTOCOMMIT"}
     if url.startswith("sqlite"):
         kwargs["connect_args"] = {"timeout": 30, "check_same_thread": False}
     else:
-        kwargs.update(pool_size=10, max_overflow=40)
+        kwargs.update(pool_size=10, max_overflow=40, pool_pre_ping=True)
     engine = sa.create_engine(url, **kwargs)
     if url.startswith("sqlite"):
         event.listen(engine, "connect", _sqlite_pragmas)

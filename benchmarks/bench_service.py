@@ -1,0 +1,331 @@
+"""Service benchmark: latency under load, throughput against workers, no job lost.
+
+Starts ``ergosar serve`` (embedded mode: SQLite and the local worker pool) on a free loopback port with a
+fresh data directory, uploads the real Atlanta satellite chip and submits ``plan-search`` jobs with its
+real building-footprint file (43 polygons, legacy ``crs`` member) inline as the damage input.
+
+1. Throughput: for each worker count, ``--jobs`` standard jobs; jobs completed per minute.
+2. Load: ``--clients`` concurrent clients submit ``--submissions`` jobs (submission latency), then poll
+   job status for ``--poll-seconds`` while the workers are busy planning (polling latency).
+3. Nothing lost: every submitted job must reach a final state and be listed exactly once.
+
+Usage: ``python benchmarks/bench_service.py --out bench-results/service.md`` (prints the markdown table).
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import random
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import httpx
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+ATLANTA = REPO.parent / "shared" / "data" / "real" / "atlanta"
+RASTER = ATLANTA / "panchromatic.tif"
+DAMAGE = ATLANTA / "buildings.geojson"
+TERMINAL = {"successful", "failed", "dismissed"}
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class Server:
+    def __init__(self, workers: int, data_dir: Path) -> None:
+        self.port = free_port()
+        self.url = f"http://127.0.0.1:{self.port}"
+        env = {k: v for k, v in os.environ.items() if not k.startswith("ERGOSAR_")}
+        env.update(
+            ERGOSAR_DATA_DIR=str(data_dir),
+            ERGOSAR_WORKERS=str(workers),
+            OPENBLAS_NUM_THREADS="1",
+            OMP_NUM_THREADS="1",
+            MKL_NUM_THREADS="1",
+        )
+        self.log = (data_dir.parent / f"server-{workers}.log").open("ab")
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "service.cli_server", "serve", "--port", str(self.port), "--log-level", "warning"],
+            env=env, cwd=REPO, stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True,
+        )  # fmt: skip
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            try:
+                if httpx.get(self.url + "/health", timeout=2).status_code == 200:
+                    return
+            except httpx.HTTPError:
+                pass
+            if self.proc.poll() is not None:
+                raise RuntimeError("the server exited during start-up")
+            time.sleep(0.2)
+        raise RuntimeError("the server did not start within 60 s")
+
+    def stop(self) -> None:
+        self.proc.terminate()
+        try:
+            self.proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.proc.pid, 9)
+            self.proc.wait()
+        self.log.close()
+
+
+def lonlat_box(b: list[float], fx0: float, fy0: float, fx1: float, fy1: float) -> list[list[list[float]]]:
+    w, s, e, n = b
+    x0, x1, y0, y1 = w + (e - w) * fx0, w + (e - w) * fx1, s + (n - s) * fy0, s + (n - s) * fy1
+    return [[[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]]]
+
+
+def job_inputs(raster: dict[str, Any], damage: Any, light: bool) -> dict[str, Any]:
+    b = raster["bounds_wgs84"]
+    zones = {
+        "type": "FeatureCollection",
+        "features": [
+            {"type": "Feature", "properties": {"name": "west", "robot_types": ["uav"]},
+             "geometry": {"type": "Polygon", "coordinates": lonlat_box(b, 0.05, 0.05, 0.25, 0.25)}},
+            {"type": "Feature", "properties": {"name": "east", "robot_types": ["ugv"]},
+             "geometry": {"type": "Polygon", "coordinates": lonlat_box(b, 0.75, 0.1, 0.95, 0.3)}},
+        ],
+    }  # fmt: skip
+    options: dict[str, Any] = {
+        "planning_grid": 32,
+        "n_coefficients": 6,
+        "max_iterations": 30,
+        "screen_iterations": 10,
+        "screen_budget": 8,
+        "refine_top": 1,
+        "levels": 1,
+    }
+    horizon = 60
+    if light:
+        options = {
+            "planning_grid": 16,
+            "n_coefficients": 4,
+            "max_iterations": 5,
+            "screen_iterations": 3,
+            "screen_budget": 2,
+            "refine_top": 1,
+            "levels": 1,
+            "baseline": False,
+        }
+        horizon = 20
+    return {
+        "orthomosaic": {"href": f"/rasters/{raster['id']}"},
+        "damage": damage,
+        "start_zones": zones,
+        "team": [
+            {"name": "uav", "count": 2, "motion": {"model": "integrator", "max_speed": 5.0},
+             "sensor": {"model": "gaussian", "sigma": 8.0, "detection_prob": 0.9}},
+            {"name": "ugv", "count": 1, "motion": {"model": "diff_drive", "max_speed": 2.0, "max_curvature": 0.2}},
+        ],
+        "horizon_s": horizon,
+        "dt_s": 1.0,
+        "method": "multi_optimized",
+        "seed": 1,
+        "options": options,
+    }  # fmt: skip
+
+
+def upload(url: str) -> dict[str, Any]:
+    with RASTER.open("rb") as fh:
+        r = httpx.post(url + "/rasters", files={"file": (RASTER.name, fh, "image/tiff")}, timeout=60)
+    r.raise_for_status()
+    body: dict[str, Any] = r.json()
+    return body
+
+
+def wait_all(url: str, ids: list[str], timeout: float) -> dict[str, str]:
+    """Poll until every job is final (or the timeout); returns id -> status."""
+    status: dict[str, str] = {}
+    deadline = time.monotonic() + timeout
+    with httpx.Client(base_url=url, timeout=30) as c:
+        pending = list(ids)
+        while pending and time.monotonic() < deadline:
+            still = []
+            for job_id in pending:
+                s = c.get(f"/jobs/{job_id}").json()["status"]
+                status[job_id] = s
+                if s not in TERMINAL:
+                    still.append(job_id)
+            pending = still
+            if pending:
+                time.sleep(0.5)
+    return status
+
+
+def throughput(workers: int, n_jobs: int, damage: Any, tmp: Path) -> dict[str, Any]:
+    data = tmp / f"tp-{workers}"
+    server = Server(workers, data)
+    try:
+        raster = upload(server.url)
+        body = {"inputs": job_inputs(raster, damage, light=False)}
+        t0 = time.monotonic()
+        ids = [httpx.post(server.url + "/processes/plan-search/execution", json=body, timeout=60).json()["jobID"]
+               for _ in range(n_jobs)]  # fmt: skip
+        status = wait_all(server.url, ids, timeout=60 * n_jobs)
+        elapsed = time.monotonic() - t0
+    finally:
+        server.stop()
+    ok = sum(s == "successful" for s in status.values())
+    return {"workers": workers, "jobs": n_jobs, "successful": ok, "elapsed_s": elapsed,
+            "per_minute": ok / elapsed * 60}  # fmt: skip
+
+
+async def _submit_all(url: str, body: dict[str, Any], n: int, clients: int) -> tuple[list[float], list[str], int]:
+    latencies: list[float] = []
+    ids: list[str] = []
+    errors = 0
+    counter = iter(range(n))
+
+    async def client_loop(c: httpx.AsyncClient) -> None:
+        nonlocal errors
+        for i in counter:
+            t = time.perf_counter()
+            r = await c.post("/processes/plan-search/execution", json=body, headers={"Idempotency-Key": f"bench-{i}"})
+            latencies.append(time.perf_counter() - t)
+            if r.status_code == 201:
+                ids.append(r.json()["jobID"])
+            else:
+                errors += 1
+
+    limits = httpx.Limits(max_connections=clients, max_keepalive_connections=clients)
+    async with httpx.AsyncClient(base_url=url, timeout=60, limits=limits) as c:
+        await asyncio.gather(*(client_loop(c) for _ in range(clients)))
+    return latencies, ids, errors
+
+
+async def _poll(url: str, ids: list[str], seconds: float, clients: int) -> tuple[list[float], int]:
+    latencies: list[float] = []
+    errors = 0
+    stop = time.monotonic() + seconds
+    rng = random.Random(0)
+
+    async def client_loop(c: httpx.AsyncClient) -> None:
+        nonlocal errors
+        while time.monotonic() < stop:
+            t = time.perf_counter()
+            r = await c.get(f"/jobs/{rng.choice(ids)}")
+            latencies.append(time.perf_counter() - t)
+            if r.status_code != 200:
+                errors += 1
+
+    limits = httpx.Limits(max_connections=clients, max_keepalive_connections=clients)
+    async with httpx.AsyncClient(base_url=url, timeout=60, limits=limits) as c:
+        await asyncio.gather(*(client_loop(c) for _ in range(clients)))
+    return latencies, errors
+
+
+def load(workers: int, n: int, clients: int, poll_s: float, damage: Any, tmp: Path) -> dict[str, Any]:
+    server = Server(workers, tmp / "load")
+    try:
+        raster = upload(server.url)
+        body = {"inputs": job_inputs(raster, damage, light=True)}
+        # the workers are busy planning before the measurement starts
+        warm = [httpx.post(server.url + "/processes/plan-search/execution", json={"inputs": job_inputs(
+            raster, damage, light=False)}, timeout=60).json()["jobID"] for _ in range(2 * workers)]  # fmt: skip
+        sub_lat, ids, sub_err = asyncio.run(_submit_all(server.url, body, n, clients))
+        poll_lat, poll_err = asyncio.run(_poll(server.url, ids, poll_s, clients))
+        status = wait_all(server.url, ids + warm, timeout=max(600, 3 * n))
+        listed = httpx.get(server.url + "/jobs", params={"limit": 1000}, timeout=60).json()
+    finally:
+        server.stop()
+    listed_ids = [j["jobID"] for j in listed["jobs"]]
+    final = [s for j, s in status.items() if j in set(ids) and s in TERMINAL]
+    lost = n - len(set(ids) & set(listed_ids)) + (len(ids) - len(final))
+    return {
+        "workers": workers,
+        "clients": clients,
+        "submissions": n,
+        "accepted": len(ids),
+        "submit_errors": sub_err,
+        "submit_p50_ms": 1000 * float(np.percentile(sub_lat, 50)),
+        "submit_p99_ms": 1000 * float(np.percentile(sub_lat, 99)),
+        "polls": len(poll_lat),
+        "poll_errors": poll_err,
+        "poll_p50_ms": 1000 * float(np.percentile(poll_lat, 50)),
+        "poll_p99_ms": 1000 * float(np.percentile(poll_lat, 99)),
+        "successful": sum(s == "successful" for j, s in status.items() if j in set(ids)),
+        "failed": sum(s == "failed" for j, s in status.items() if j in set(ids)),
+        "lost": lost,
+        "duplicates": len(listed_ids) - len(set(listed_ids)),
+    }
+
+
+def _tp_row(t: dict[str, Any]) -> str:
+    return f"| {t['workers']} | {t['jobs']} | {t['successful']} | {t['elapsed_s']:.1f} | {t['per_minute']:.1f} |"
+
+
+def render(tp: list[dict[str, Any]], ld: dict[str, Any], damage_kb: float) -> str:
+    cores = len(os.sched_getaffinity(0))
+    lines = [
+        "# Service benchmark",
+        "",
+        f"Embedded mode (SQLite + local worker pool) on 127.0.0.1, {cores} cores; real Atlanta chip (900x900) and "
+        f"its 43 building footprints ({damage_kb:.0f} kB inline) as damage; heterogeneous team (2 UAV + 1 UGV).",
+        "",
+        "## Latency with the workers busy planning",
+        "",
+        "| what | clients | requests | p50 (ms) | p99 (ms) | target p99 | errors |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+        f"| status polling `GET /jobs/{{id}}` | {ld['clients']} | {ld['polls']} | {ld['poll_p50_ms']:.1f} | "
+        f"{ld['poll_p99_ms']:.1f} | 50 | {ld['poll_errors']} |",
+        f"| job submission `POST /processes/plan-search/execution` | {ld['clients']} | {ld['submissions']} | "
+        f"{ld['submit_p50_ms']:.1f} | {ld['submit_p99_ms']:.1f} | 300 | {ld['submit_errors']} |",
+        "",
+        "## Throughput (standard job: grid 32, 61 samples, 3 robots, with the single_random baseline)",
+        "",
+        "| workers | jobs | successful | wall (s) | jobs / minute |",
+        "|---:|---:|---:|---:|---:|",
+        *[_tp_row(t) for t in tp],
+        "",
+        "## Nothing lost",
+        "",
+        "| submitted | accepted | successful | failed | lost | listed twice |",
+        "|---:|---:|---:|---:|---:|---:|",
+        f"| {ld['submissions']} | {ld['accepted']} | {ld['successful']} | {ld['failed']} | {ld['lost']} | "
+        f"{ld['duplicates']} |",
+        "",
+    ]  # fmt: skip
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", type=Path, default=None, help="write the markdown table here")
+    parser.add_argument("--clients", type=int, default=32)
+    parser.add_argument("--submissions", type=int, default=500)
+    parser.add_argument("--poll-seconds", type=float, default=15.0)
+    parser.add_argument("--jobs", type=int, default=8, help="jobs per worker count in the throughput run")
+    parser.add_argument("--workers", default="1,2", help="worker counts for the throughput run")
+    args = parser.parse_args(argv)
+    damage = json.loads(DAMAGE.read_text())
+    tmp = Path(tempfile.mkdtemp(prefix="ergosar-bench-"))
+    try:
+        counts = [int(w) for w in args.workers.split(",") if w]
+        tp = [throughput(w, args.jobs, damage, tmp) for w in counts]
+        ld = load(max(counts), args.submissions, args.clients, args.poll_seconds, damage, tmp)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    table = render(tp, ld, DAMAGE.stat().st_size / 1024)
+    print(table)
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(table + "\n", encoding="utf-8")
+    return 0 if ld["lost"] == 0 and ld["duplicates"] == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

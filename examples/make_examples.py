@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import rasterio
 import shapely
-from rasterio.transform import from_origin
+from affine import Affine
 from shapely.geometry import mapping, shape
 
 from geo.georef import transform_xy
@@ -48,7 +48,7 @@ def _zones_from_pixels(
         t, crs = ds.transform, ds.crs.to_string()
     feats = []
     for name, types, px in zones:
-        xy = np.array([t * p for p in px])
+        xy = np.array([t @ p for p in px])
         ll = transform_xy(crs, "EPSG:4326", xy)
         if len(px) == 1:
             geom: dict[str, Any] = {"type": "Point", "coordinates": ll[0].tolist()}
@@ -125,7 +125,7 @@ def atlanta() -> None:
     crasar, xbd_ll, xbd_xy = [], [], []
     for i, (f, lab) in enumerate(zip(src["features"], labels, strict=True)):
         ring = np.asarray(f["geometry"]["coordinates"][0], dtype=float)
-        px = np.array([inv * tuple(p) for p in ring])
+        px = np.array([inv @ tuple(p) for p in ring])
         ll = transform_xy("EPSG:32616", "EPSG:4326", ring)
         crasar.append(
             {
@@ -185,7 +185,7 @@ def lahaina() -> None:
         count=1,
         dtype="uint8",
         crs="EPSG:32604",
-        transform=from_origin(left, top, res, res),
+        transform=Affine(res, 0.0, left, 0.0, -res, top),
         compress="deflate",
     ) as dst:
         dst.write(np.full((1, h, w), 128, dtype=np.uint8))

@@ -1,0 +1,61 @@
+"""Rasterisation against hand-computed expectations on tiny rasters."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import shapely
+from affine import Affine
+
+from geo.damage import rasterize_damage
+
+# 4 x 4 raster of unit cells: pixel (col, row) -> (col, 4 - row); row 0 is y in [3, 4] (the top).
+T = Affine(1.0, 0.0, 0.0, 0.0, -1.0, 4.0)
+
+
+def test_box_burns_the_cells_it_covers_counted_from_the_top() -> None:
+    # x in [1, 3], y in [1, 2]: columns 1-2; y in [1, 2] is row 4 - 2 = 2
+    out = rasterize_damage([shapely.box(1, 1, 3, 2)], transform=T, out_shape=(4, 4))
+    expected = np.zeros((4, 4))
+    expected[2, 1:3] = 1.0
+    np.testing.assert_allclose(out, expected, atol=1e-12)
+
+
+def test_partial_cover_is_the_area_fraction() -> None:
+    # x in [0.5, 1.5], y in [3, 4] covers half of (row 0, col 0) and half of (row 0, col 1)
+    out = rasterize_damage([shapely.box(0.5, 3.0, 1.5, 4.0)], transform=T, out_shape=(4, 4))
+    assert out[0, 0] == pytest.approx(0.5)
+    assert out[0, 1] == pytest.approx(0.5)
+    assert out.sum() == pytest.approx(1.0)
+
+
+def test_triangle_and_overlap_add_up() -> None:
+    tri = shapely.Polygon([(0, 0), (2, 0), (0, 2)])  # area 2 in the bottom-left 2x2 cells (rows 2-3)
+    out = rasterize_damage([tri, shapely.box(0, 0, 1, 1)], transform=T, out_shape=(4, 4))
+    # cell (row 3, col 0) = [0,1]x[0,1]: fully inside the triangle (1) + the box (1)
+    assert out[3, 0] == pytest.approx(2.0)
+    assert out[3, 1] == pytest.approx(0.5)  # [1,2]x[0,1]: the half below x + y = 2
+    assert out[2, 0] == pytest.approx(0.5)
+    assert out[2, 1] == pytest.approx(0.0)
+    assert out.sum() == pytest.approx(3.0)
+
+
+def test_polygon_outside_and_clipped_at_the_edge() -> None:
+    out = rasterize_damage([shapely.box(10, 10, 11, 11), shapely.box(-1, -1, 0.5, 0.5)], transform=T, out_shape=(4, 4))
+    assert out[3, 0] == pytest.approx(0.25)
+    assert out.sum() == pytest.approx(0.25)
+
+
+def test_large_polygon_uses_supersampled_burn_close_to_exact() -> None:
+    t = Affine(1.0, 0.0, 0.0, 0.0, -1.0, 100.0)
+    poly = shapely.box(10.25, 10.25, 90.5, 90.75)
+    exact = rasterize_damage([poly], transform=t, out_shape=(100, 100), max_cells_exact=10**9)
+    approx = rasterize_damage([poly], transform=t, out_shape=(100, 100), max_cells_exact=16, supersample=8)
+    assert exact.sum() == pytest.approx(poly.area)
+    assert np.abs(exact - approx).max() <= 0.25 + 1e-9
+    assert approx.sum() == pytest.approx(poly.area, rel=0.01)
+
+
+def test_non_north_up_transform_refused() -> None:
+    with pytest.raises(ValueError, match="north-up"):
+        rasterize_damage([shapely.box(0, 0, 1, 1)], transform=Affine(1, 0, 0, 0, 1, 0), out_shape=(2, 2))

@@ -104,6 +104,26 @@ class _Solution:
     block_types: list[int]
 
 
+@dataclass
+class _Job:
+    """An optimisation in progress: its robots, target, blocks and the state after the last level."""
+
+    seats: list[_Seat]
+    target: Array
+    blocks: list[Block]
+    start_vars: list[StartVar]
+    block_types: list[int]
+    by_type: dict[int, list[_Seat]]
+    init: dict[int, Array] | None = None
+    x: Array | None = None
+    prog: Program | None = None
+    metric: float = math.inf
+
+    def solution(self) -> _Solution:
+        assert self.prog is not None and self.x is not None
+        return _Solution(self.metric, self.prog, self.x, self.seats, self.block_types)
+
+
 def spectral_targets(problem: Problem) -> list[Array]:
     """Split the map's spectrum between robot types (the spectral allocation).
 
@@ -156,18 +176,15 @@ class _Runner:
         return out
 
     # ---- one optimisation ------------------------------------------------------------------------
-    def solve(
+    def start(
         self,
         seats: list[_Seat],
         target: Array,
-        schedule: list[tuple[int, int]],
         *,
         refine: bool,
-        stage: str,
-        fixed_coeffs: Array | None = None,
         init: dict[int, Array] | None = None,
-    ) -> _Solution:
-        """Optimise the trajectories of ``seats`` (starts refined inside triangles when ``refine``)."""
+    ) -> _Job:
+        """Set up the optimisation of ``seats`` (starts refined inside triangles when ``refine``)."""
         p = self.p
         by_type: dict[int, list[_Seat]] = {}
         for s in sorted(seats, key=lambda s: s.robot):
@@ -192,42 +209,71 @@ class _Runner:
                     links.append(None)
             starts = np.array([s.point for s in by_type[ti]], dtype=np.float64)
             blocks.append(Block(t.motion, t.step, t.curvature, p.weight(t), starts, links))
-        x: Array | None = None
-        prev: Program | None = None
-        prog: Program | None = None
+        return _Job(seats, target, blocks, start_vars, block_types, by_type, init)
+
+    def advance(self, job: _Job, factor: int, iters: int, stage: str) -> float:
+        """Run one time level of a job (from its previous level, or from the initial controls)."""
+        p = self.p
+        prog = Program(
+            p.basis, job.target, job.blocks, job.start_vars, p.horizon_steps, factor, self.opts.boundary_weight
+        )
+        if job.x is None or job.prog is None:
+            params = []
+            for bi, b in enumerate(job.blocks):
+                ti = job.block_types[bi]
+                if job.init is not None and ti in job.init:
+                    params.append(job.init[ti])
+                else:
+                    params.append(self._initial(b, prog.m, factor, job.by_type[ti]))
+            x0 = prog.pack(params)
+        else:
+            prev = job.prog
+            params = [
+                refine_params(b, prev.block_params(job.x, bi), prog.m, prev.factor // factor)
+                for bi, b in enumerate(job.blocks)
+            ]
+            x0 = prog.pack(params)
+            x0[prog._start_offset :] = job.x[prev._start_offset :]
+        res = prog.optimize(x0, iters, self.tracker.level(stage, f"{stage}: time level {factor}"))
+        if res.cancelled:
+            raise _Cancelled
+        job.x, job.prog, job.metric = res.x, prog, res.metric
+        return res.metric
+
+    def solve(
+        self,
+        seats: list[_Seat],
+        target: Array,
+        schedule: list[tuple[int, int]],
+        *,
+        refine: bool,
+        stage: str,
+        init: dict[int, Array] | None = None,
+    ) -> _Solution:
+        """Optimise the trajectories of ``seats`` through every level of ``schedule``."""
+        job = self.start(seats, target, refine=refine, init=init)
         for f, iters in schedule:
-            prog = Program(
-                p.basis,
-                target,
-                blocks,
-                start_vars,
-                p.horizon_steps,
-                f,
-                self.opts.boundary_weight,
-                fixed_coeffs,
-            )
-            if x is None or prev is None:
-                params = []
-                for bi, b in enumerate(blocks):
-                    if init is not None and block_types[bi] in init:
-                        params.append(init[block_types[bi]])
-                    else:
-                        params.append(self._initial(b, prog.m, f, by_type[block_types[bi]]))
-                x0 = prog.pack(params)
-            else:
-                params = [
-                    refine_params(b, prev.block_params(x, bi), prog.m, prev.factor // f) for bi, b in enumerate(blocks)
-                ]
-                x0 = prog.pack(params)
-                x0[prog._start_offset :] = x[prev._start_offset :]
-            res = prog.optimize(x0, iters, self.tracker.level(stage, f"{stage}: time level {f}"))
-            if res.cancelled:
-                raise _Cancelled
-            x = res.x
-            prev = prog
-        assert prog is not None and x is not None
-        metric = prog.metric(x)
-        return _Solution(metric, prog, x, seats, block_types)
+            self.advance(job, f, iters, stage)
+        return job.solution()
+
+    def best_of(self, candidates: list[list[list[_Seat]]], targets: list[Array], stage: str) -> list[_Solution]:
+        """Successive halving over start assignments through the full schedule.
+
+        Each candidate is a list of seat groups (one group, or one per type under spectral planning), the
+        groups planned against ``targets``. Every level of the schedule is run for all survivors, then the
+        better half (by the summed metric) goes on; the finest level runs for one or two of them.
+        Returns the winner's per-group solutions.
+        """
+        jobs = [[self.start(g, t, refine=True) for g, t in zip(groups, targets, strict=True)] for groups in candidates]
+        alive = list(range(len(jobs)))
+        score = dict.fromkeys(alive, math.inf)
+        for li, (f, iters) in enumerate(self.full_schedule):
+            for c in alive:
+                score[c] = sum(self.advance(j, f, iters, stage) for j in jobs[c])
+            alive.sort(key=lambda c: score[c])
+            if li < len(self.full_schedule) - 1:
+                alive = alive[: max(1, math.ceil(len(alive) / 2))]
+        return [j.solution() for j in jobs[alive[0]]]
 
     def _initial(self, block: Block, m: int, factor: int, seats: list[_Seat]) -> Array:
         """Initial controls: small random steps with a slight drift, seeded by problem seed and robot.
@@ -428,8 +474,8 @@ def _multiset_search(
 
 def _plan(
     problem: Problem, method: str, tracker: _Tracker, runner: _Runner, hetero_mode: str
-) -> tuple[list[_Solution], Array | None, str]:
-    """Return the per-group solutions (one for joint, one per type for spectral) and the target they used."""
+) -> tuple[list[_Solution], str]:
+    """Return the per-group solutions (one for joint, one per type for spectral) and how starts were chosen."""
     p = problem
     rng = np.random.default_rng([p.seed, 104729])
     n_types = len(p.types)
@@ -455,53 +501,61 @@ def _plan(
         if p.spec.starts is None:
             raise InfeasibleTeamError("method 'fixed' needs 'starts'")
         seats = _fixed_seats(p, np.asarray(p.spec.starts, dtype=np.float64))
-        return solve_groups(seats, False, "refining"), None, "starts given"
+        return solve_groups(seats, False, "refining"), "starts given"
     if method in ("single_random", "multi_random"):
         seats = _random_seats(p, rng, single=method == "single_random")
-        return solve_groups(seats, False, "refining"), None, f"random starts (seed {p.seed})"
+        return solve_groups(seats, False, "refining"), f"random starts (seed {p.seed})"
+    groups_of: Callable[[list[_Seat]], list[list[_Seat]]]
+    if spectral:
+        targets = runner.targets
+
+        def groups_of(seats: list[_Seat]) -> list[list[_Seat]]:
+            return [[s for s in seats if s.type_index == ti] for ti in range(n_types)]
+    else:
+        targets = [p.phi]
+
+        def groups_of(seats: list[_Seat]) -> list[list[_Seat]]:
+            return [seats]
+
     if method == "single_optimized":
         cands = _shared_assignments(p)
         scored = sorted(((screen_groups(s), i) for i, s in enumerate(cands)), key=lambda t: t[0])
-        best: list[_Solution] | None = None
-        best_metric = math.inf
-        for _, i in scored[:refine_top]:
-            sols = solve_groups(cands[i], n_types == 1, "refining")
-            m = _team_metric_of(p, sols)
-            if m < best_metric:
-                best, best_metric = sols, m
-        assert best is not None
-        return best, None, f"one optimised start for the team ({len(cands)} screened)"
+        if n_types > 1:
+            # the shared point is mapped to the nearest allowed point of the other types: no continuous
+            # refinement of a start shared across types
+            for _, i in scored[:refine_top]:
+                for seat in cands[i]:
+                    seat.triangle = None
+        best = runner.best_of([groups_of(cands[i]) for _, i in scored[:refine_top]], targets, "refining")
+        return best, f"one optimised start for the team ({len(cands)} screened)"
     # multi_optimized
     if spectral:
         sols = []
         for ti in range(n_types):
             target = runner.targets[ti]
             ranked = _multiset_search(runner, [ti], functools.partial(runner.screen, target=target))
-            best_t: _Solution | None = None
-            for _, assign in ranked[:refine_top]:
-                seats = [
-                    _seat_from_option(robot, ti, p.types[ti].options[oi])
-                    for robot, oi in zip(_robots_of(p, ti), assign[0], strict=True)
+            cand_seats = [
+                [
+                    [
+                        _seat_from_option(robot, ti, p.types[ti].options[oi])
+                        for robot, oi in zip(_robots_of(p, ti), assign[0], strict=True)
+                    ]
                 ]
-                sol = runner.solve(seats, target, full, refine=True, stage="refining")
-                if best_t is None or sol.metric < best_t.metric:
-                    best_t = sol
-            assert best_t is not None
-            sols.append(best_t)
-        return sols, None, f"an optimised start per robot ({runner.screened} assignments screened)"
+                for _, assign in ranked[:refine_top]
+            ]
+            sols.extend(runner.best_of(cand_seats, [target], "refining"))
+        return sols, f"an optimised start per robot ({runner.screened} assignments screened)"
     tis = list(range(n_types))
     ranked = _multiset_search(runner, tis, lambda seats: runner.screen(seats, p.phi))
-    best_sol: _Solution | None = None
+    cands_j = []
     for _, assign in ranked[:refine_top]:
         seats = []
         for ti, combo in zip(tis, assign, strict=True):
             for robot, oi in zip(_robots_of(p, ti), combo, strict=True):
                 seats.append(_seat_from_option(robot, ti, p.types[ti].options[oi]))
-        sol = runner.solve(seats, p.phi, full, refine=True, stage="refining")
-        if best_sol is None or sol.metric < best_sol.metric:
-            best_sol = sol
-    assert best_sol is not None
-    return [best_sol], None, f"an optimised start per robot ({runner.screened} assignments screened)"
+        cands_j.append([seats])
+    best = runner.best_of(cands_j, [p.phi], "refining")
+    return best, f"an optimised start per robot ({runner.screened} assignments screened)"
 
 
 def _positions(sol: _Solution) -> dict[int, tuple[Array, Array]]:
@@ -562,13 +616,25 @@ def _estimate_work(problem: Problem, method: str, runner: _Runner, hetero: str) 
     joint = runner.opts.max_iterations if (n_types > 1 and hetero == "auto") else 0
     if method in ("fixed", "single_random", "multi_random"):
         return groups * full + joint
+    # successive halving: every level for the survivors, half of them going on
+    halving = 0
+    alive = runner.opts.refine_top
+    for _, it in runner.full_schedule:
+        halving += alive * it
+        alive = max(1, math.ceil(alive / 2))
     if method == "single_optimized":
         n = sum(len(t.options) for t in problem.types)
-        return n * screen * groups + runner.opts.refine_top * groups * full + joint
-    n_assign = 0
-    for t in problem.types:
-        n_assign += min(runner.opts.screen_budget, math.comb(len(t.options) + t.count - 1, t.count))
-    return n_assign * screen + runner.opts.refine_top * groups * full + joint
+        return n * screen * groups + halving * groups + joint
+    if n_types > 1 and hetero == "joint":
+        n_assign = min(
+            runner.opts.screen_budget,
+            math.prod(math.comb(len(t.options) + t.count - 1, t.count) for t in problem.types),
+        )
+    else:
+        n_assign = sum(
+            min(runner.opts.screen_budget, math.comb(len(t.options) + t.count - 1, t.count)) for t in problem.types
+        )
+    return n_assign * screen + halving * groups + joint
 
 
 def _check(problem: Problem, trajs: list[Trajectory]) -> list[str]:
@@ -640,7 +706,7 @@ def plan(
     try:
         tracker.report("screening", f"planning with method {method}", force=True)
         t0 = time.perf_counter()
-        sols, _, how = _plan(problem, method, tracker, runner, hetero)
+        sols, how = _plan(problem, method, tracker, runner, hetero)
         timings["search_s"] = time.perf_counter() - t0
         if n_types > 1 and hetero == "auto":
             t0 = time.perf_counter()

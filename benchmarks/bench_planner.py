@@ -297,7 +297,8 @@ def main() -> int:
     emit()
     emit(
         f"`python benchmarks/bench_planner.py{' --quick' if args.quick else ''}` on {platform.machine()}, "
-        f"{os.cpu_count()} cores, Python {platform.python_version()}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}"
+        f"{os.cpu_count()} cores, Python {platform.python_version()}, "
+        f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}"
     )
     emit()
     t0 = time.perf_counter()

@@ -82,10 +82,13 @@ class TeamEntry(_Model):
 
 
 class ZoneGeometry(_Model):
-    """A Polygon or MultiPolygon (GeoJSON, lon/lat unless the collection has a legacy ``crs``)."""
+    """A zone: Polygon or MultiPolygon (start anywhere inside), Point or MultiPoint (start exactly there).
 
-    type: Literal["Polygon", "MultiPolygon"]
-    coordinates: list[Any] = Field(min_length=1)
+    GeoJSON, lon/lat unless the collection has a legacy ``crs`` member.
+    """
+
+    type: Literal["Polygon", "MultiPolygon", "Point", "MultiPoint"]
+    coordinates: list[Any] = Field(min_length=1, description="GeoJSON coordinates of that type")
 
 
 class ZoneProperties(BaseModel):
@@ -120,7 +123,7 @@ class StartZones(BaseModel):
     def _coordinates(self) -> StartZones:
         geographic = self.crs is None
         for i, f in enumerate(self.features):
-            depth = 3 if f.geometry.type == "Polygon" else 4
+            depth = {"Point": 1, "MultiPoint": 2, "Polygon": 3, "MultiPolygon": 4}[f.geometry.type]
             _check_positions(f.geometry.coordinates, depth, f"features.{i}.geometry.coordinates", geographic)
         return self
 

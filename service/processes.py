@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 from pydantic import BaseModel, ValidationError
 
-from service.errors import invalid_field, invalid_input, no_such_process
+from service.errors import ServiceError, invalid_field, invalid_input, no_such_process, problem_for_exception
 from service.inputs import InformationMapInputs, PlanSearchInputs, SleepInputs
 from service.settings import Settings
 
@@ -368,8 +368,21 @@ def get_process(process_id: str, settings: Settings) -> Process:
     raise no_such_process(process_id)
 
 
-def check_references(inputs: BaseModel, store: JobStore, owner: str) -> None:
-    """Check that referenced rasters exist and belong to ``owner`` (422 naming the input otherwise)."""
+def _field_problem(exc: Exception, field: str) -> ServiceError:
+    problem = problem_for_exception(exc)
+    if problem.status >= 500:
+        raise exc
+    err = ServiceError(problem.status, problem.type, problem.title, f"{field}: {problem.detail}")
+    err.problem.errors = [{"field": field, "message": problem.detail}]
+    return err
+
+
+def check_inputs(inputs: BaseModel, store: JobStore, owner: str) -> None:
+    """Check what needs the store or ``geo``: the raster exists and is the caller's, damage and zones parse.
+
+    Raises a 422 service error naming the input (``inputs.orthomosaic.href``, ``inputs.damage``,
+    ``inputs.start_zones``) with the type URI of the underlying ``geo`` error.
+    """
     ref = getattr(inputs, "orthomosaic", None)
     if ref is None:
         return
@@ -377,8 +390,30 @@ def check_references(inputs: BaseModel, store: JobStore, owner: str) -> None:
         raster_id = ref.raster_id
     except ValueError as exc:
         raise invalid_field("inputs.orthomosaic.href", str(exc)) from exc
-    if store.get_raster(raster_id, owner=owner) is None:
+    raster = store.get_raster(raster_id, owner=owner)
+    if raster is None:
         raise invalid_field(
-            "inputs.orthomosaic.href",
-            f"there is no uploaded raster {raster_id!r}; upload it with POST /rasters",
+            "inputs.orthomosaic.href", f"there is no uploaded raster {raster_id!r}; upload it with POST /rasters"
         )
+    from affine import Affine
+
+    import geo
+
+    options = getattr(inputs, "options", None)
+    zones = getattr(inputs, "start_zones", None)
+    if zones is not None:
+        try:
+            geo.parse_start_zones(zones.model_dump(exclude_none=True))
+        except Exception as exc:
+            raise _field_problem(exc, "inputs.start_zones") from exc
+    info = raster.info
+    try:
+        geo.read_damage(
+            getattr(inputs, "damage", None),
+            target_crs=str(info["crs"]),
+            pixel_transform=Affine(*info["transform"]) if info.get("transform") else None,
+            pixel_crs=str(info["crs"]),
+            label_property=getattr(options, "label_property", None),
+        )
+    except Exception as exc:
+        raise _field_problem(exc, "inputs.damage") from exc

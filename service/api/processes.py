@@ -18,7 +18,7 @@ from service.models import (
     ProcessSummary,
     StatusInfo,
 )
-from service.processes import Process, check_references, get_process
+from service.processes import Process, check_inputs, get_process
 from service.processes import all_processes as _all
 
 router = APIRouter(prefix="/processes", tags=["processes"], dependencies=[Depends(get_owner)])
@@ -102,7 +102,7 @@ def execute_process(
     if body.response == "raw":
         raise invalid_field("response", "only 'document' responses are offered")
     inputs = p.validate_inputs(body.inputs, settings)
-    check_references(inputs, store, owner)
+    check_inputs(inputs, store, owner)
     stored = inputs.model_dump(mode="json", exclude_unset=False)
     job, created = store.create_job(p.id, stored, owner=owner, idempotency_key=idempotency_key)
     if created:

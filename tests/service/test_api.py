@@ -115,6 +115,8 @@ def test_unknown_things_are_ogc_problems(client: httpx.Client) -> None:
         ),
         (lambda i: i.update(orthomosaic={"href": "file:///etc/passwd"}), "inputs.orthomosaic.href"),
         (lambda i: i.update(surprise=1), "inputs.surprise"),
+        (lambda i: i.update(damage={"type": "Topology"}), "inputs.damage"),
+        (lambda i: i["damage"].update(features=[]), "inputs.damage"),
     ],
 )
 def test_invalid_inputs_are_422_naming_the_field(

@@ -196,10 +196,15 @@ def _run_information_map(ctx: JobContext, inputs: InformationMapInputs) -> dict[
 
 
 def _report_message(report: Any) -> str:
-    if not isinstance(report, dict):
+    """One line for the job's message: what geo read, repaired and dropped."""
+    if isinstance(report, dict) and isinstance(report.get("message"), str) and report["message"]:
+        return str(report["message"])
+    try:
+        from geo.scene import summary_message
+
+        return str(summary_message(report)) or "done"
+    except Exception:  # the summary is a courtesy; never fail a finished job over it
         return "done"
-    parts = [f"{k.replace('_', ' ')}: {v}" for k, v in report.items() if isinstance(v, int) and not isinstance(v, bool)]
-    return "done" + (f" ({', '.join(parts)})" if parts else "")
 
 
 def _run_plan_search(ctx: JobContext, inputs: PlanSearchInputs) -> dict[str, Any]:

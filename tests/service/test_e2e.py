@@ -228,3 +228,40 @@ def test_restart_the_api_with_jobs_queued(deployment: Deployment) -> None:
         for job_id in [running["jobID"], *queued]:
             done = wait_status(c, job_id, TERMINAL, 60)
             assert done["status"] == "successful", done
+
+
+def test_information_map_process(deployment: Deployment, raster: dict[str, Any]) -> None:
+    full = scene_inputs(raster["bounds_wgs84"], f"/rasters/{raster['id']}")
+    inputs = {k: full[k] for k in ("orthomosaic", "damage", "start_zones")}
+    inputs["options"] = {"planning_grid": 32}
+    with deployment.client() as c:
+        job = _execute(c, inputs, process="information-map")
+        done = wait_status(c, job["jobID"], TERMINAL, 60)
+        assert done["status"] == "successful", done
+        assert "2 polygons read" in done["message"]
+        res = c.get(f"/jobs/{job['jobID']}/results").json()
+        assert res["domain"]["width_m"] > 100 and res["report"]["damage"]["used"] == 2
+        assert res["candidates"]["type"] == "FeatureCollection" and res["candidates"]["features"]
+        tif = c.get(res["information_map"]["href"])
+        assert tif.status_code == 200 and tif.headers["content-type"].startswith("image/tiff")
+    path = deployment.workdir / "information-map.tif"
+    path.write_bytes(tif.content)
+    with rasterio.open(path) as ds:
+        grid = ds.read(1)
+        assert ds.crs.to_string() == "EPSG:32615" and grid.shape == (32, 32)
+        assert abs(float(grid.sum()) - 1.0) < 1e-3
+
+
+def test_fixed_starts_in_lon_lat(deployment: Deployment, raster: dict[str, Any]) -> None:
+    inputs = scene_inputs(raster["bounds_wgs84"], f"/rasters/{raster['id']}")
+    w, s, e, n = raster["bounds_wgs84"]
+    starts = [[w + (e - w) * 0.3, s + (n - s) * 0.3], [w + (e - w) * 0.35, s + (n - s) * 0.35],
+              [w + (e - w) * 0.7, s + (n - s) * 0.4]]  # fmt: skip
+    inputs.update(method="fixed", starts=starts)
+    with deployment.client() as c:
+        job = _execute(c, inputs)
+        done = wait_status(c, job["jobID"], TERMINAL, 120)
+        assert done["status"] == "successful", done
+        res = c.get(f"/jobs/{job['jobID']}/results").json()
+    got = [f["geometry"]["coordinates"] for f in res["starts"]["features"]]
+    assert np.allclose(got, starts, atol=1e-6)

@@ -108,8 +108,7 @@ def classify_labels(
     for k, v in (table or {}).items():
         if v not in DAMAGE_CLASSES:
             raise InvalidGeometryError(
-                f"label table maps {k!r} to {v!r}, which is not a damage class; "
-                f"use one of {list(DAMAGE_CLASSES)}"
+                f"label table maps {k!r} to {v!r}, which is not a damage class; use one of {list(DAMAGE_CLASSES)}"
             )
         merged[normalise_label(k)] = v
     out: list[str] = []
@@ -191,9 +190,7 @@ def geojson_crs(obj: Mapping[str, Any], default: str = "EPSG:4326") -> str:
     try:
         return crs_string(pyproj.CRS.from_user_input(str(name)))
     except (pyproj.exceptions.CRSError, CRSError) as exc:
-        raise CRSError(
-            f"the GeoJSON 'crs' member names an unknown CRS {str(name)[:80]!r}; use an EPSG URN"
-        ) from exc
+        raise CRSError(f"the GeoJSON 'crs' member names an unknown CRS {str(name)[:80]!r}; use an EPSG URN") from exc
 
 
 def _is_lonlat(crs: str) -> bool:
@@ -483,14 +480,7 @@ def rasterize_damage(
     c1 = np.clip(c1, -1, cols - 1)
     r0 = np.clip(r0, 0, rows - 1)
     r1 = np.clip(r1, -1, rows - 1)
-    ok &= (
-        (c1 >= c0)
-        & (r1 >= r0)
-        & (b[:, 2] > c)
-        & (b[:, 0] < c + a * cols)
-        & (b[:, 1] < f)
-        & (b[:, 3] > f + e * rows)
-    )
+    ok &= (c1 >= c0) & (r1 >= r0) & (b[:, 2] > c) & (b[:, 0] < c + a * cols) & (b[:, 1] < f) & (b[:, 3] > f + e * rows)
     ncol = np.where(ok, c1 - c0 + 1, 0).astype(np.int64)
     nrow = np.where(ok, r1 - r0 + 1, 0).astype(np.int64)
     ncell = ncol * nrow
@@ -513,7 +503,7 @@ def rasterize_damage(
         fine = _rio_rasterize(
             [(g, 1) for g in geoms[big]],
             out_shape=(rows * s, cols * s),
-            transform=transform * Affine.scale(1 / s),
+            transform=transform @ Affine.scale(1 / s),
             fill=0,
             dtype="uint16",
             merge_alg=MergeAlg.add,

@@ -27,9 +27,7 @@ FloatArray = npt.NDArray[np.float64]
 @lru_cache(maxsize=64)
 def _transformer(src: str, dst: str) -> pyproj.Transformer:
     """A cached ``always_xy`` transformer (x = easting / longitude first)."""
-    return pyproj.Transformer.from_crs(
-        pyproj.CRS.from_user_input(src), pyproj.CRS.from_user_input(dst), always_xy=True
-    )
+    return pyproj.Transformer.from_crs(pyproj.CRS.from_user_input(src), pyproj.CRS.from_user_input(dst), always_xy=True)
 
 
 def crs_string(crs: Any) -> str:
@@ -61,9 +59,7 @@ def metres_per_unit(crs: str) -> float:
 
 def utm_crs_for(lon: float, lat: float) -> str:
     """The WGS84 UTM zone CRS containing ``(lon, lat)`` (degrees), e.g. ``"EPSG:32604"`` for Maui."""
-    infos = query_utm_crs_info(
-        datum_name="WGS 84", area_of_interest=AreaOfInterest(lon, lat, lon, lat), contains=False
-    )
+    infos = query_utm_crs_info(datum_name="WGS 84", area_of_interest=AreaOfInterest(lon, lat, lon, lat), contains=False)
     for info in infos:
         if info.code.startswith(("326", "327")):
             return f"EPSG:{info.code}"

@@ -329,7 +329,7 @@ def read_valid_mask(
         _check_blocks(ds, p.stat().st_size, p.name)
         rows = max(1, min(int(out_shape[0]), ds.height))
         cols = max(1, min(int(out_shape[1]), ds.width))
-        transform = ds.transform * Affine.scale(ds.width / cols, ds.height / rows)
+        transform = ds.transform @ Affine.scale(ds.width / cols, ds.height / rows)
         all_valid = all(MaskFlags.all_valid in flags for flags in ds.mask_flag_enums)
         if all_valid and fill_value is None:
             try:  # decode one block so a corrupt payload is caught even when no mask is needed

@@ -81,9 +81,7 @@ def candidates_feature_collection(scene: Scene) -> dict[str, Any]:
     return {"type": "FeatureCollection", "features": feats}
 
 
-def _start_zone(
-    tc: TypeCandidates | None, spec_type: Any, start_ref: Any, start_xy: Sequence[float]
-) -> str | None:
+def _start_zone(tc: TypeCandidates | None, spec_type: Any, start_ref: Any, start_xy: Sequence[float]) -> str | None:
     """Zone name of a robot's start: by ``start_ref`` when the spec's sets are the scene's, else by place."""
     if tc is None:
         return None
@@ -94,9 +92,7 @@ def _start_zone(
             if idx < len(tc.region_zones):
                 return tc.region_zones[idx]
         if kind == "candidate" and spec_type is not None:
-            names = tc.point_zones + (
-                tc.sample_zones if len(spec_type.start_candidates) > len(tc.points) else []
-            )
+            names = tc.point_zones + (tc.sample_zones if len(spec_type.start_candidates) > len(tc.points) else [])
             if len(spec_type.start_candidates) == len(names) and idx < len(names):
                 return names[idx]
     return zone_name_at(tc, start_xy)
@@ -130,13 +126,9 @@ def plan_to_geojson(scene: Scene, spec: Any, result: Any) -> dict[str, dict[str,
     for tr in result.trajectories:
         pos = np.asarray(tr.positions, dtype=np.float64)
         if pos.ndim != 2 or pos.shape[1] != 2 or len(pos) < 1:
-            raise GeoError(
-                f"trajectory of robot {tr.robot} has positions of shape {pos.shape}, expected (T, 2)"
-            )
+            raise GeoError(f"trajectory of robot {tr.robot} has positions of shape {pos.shape}, expected (T, 2)")
         if not np.all(np.isfinite(pos)):
-            raise GeoError(
-                f"trajectory of robot {tr.robot} contains non-finite positions; the plan is unusable"
-            )
+            raise GeoError(f"trajectory of robot {tr.robot} contains non-finite positions; the plan is unusable")
         coords = lonlat_positions(scene, pos)
         tc = scene.candidates.get(tr.type_name)
         zone = _start_zone(tc, types.get(tr.type_name), tr.start_ref, pos[0])

@@ -323,6 +323,10 @@ def build_scene(
         drep["dropped_outside"] = int((~inside).sum())
         drep["used"] = int(inside.sum())
         report["damage"] = drep
+        report["polygons_read"] = int(drep["read"])
+        report["polygons_repaired"] = int(drep["repaired"])
+        report["polygons_dropped"] = int(sum(int(v) for k, v in drep.items() if k.startswith("dropped_")))
+        report["polygons_used"] = int(drep["used"])
         if not inside.any():
             raise EmptySceneError(
                 f"none of the {drep['read']} damage polygons lies on the orthomosaic's imagery (all dropped: "
@@ -413,15 +417,9 @@ def _footprint(
     frac = np.flipud(np.nan_to_num(dst, nan=0.0).astype(np.float64))
     frac = np.clip(frac, 0.0, 1.0)
     frac[frac < 1e-6] = 0.0
-    polys = [
-        shapely.geometry.shape(g)
-        for g, v in _shapes(src, mask=src.astype(bool), transform=mask_transform)
-        if v
-    ]
+    polys = [shapely.geometry.shape(g) for g, v in _shapes(src, mask=src.astype(bool), transform=mask_transform) if v]
     if not polys:
-        raise EmptySceneError(
-            "the orthomosaic has no valid pixels (all nodata / transparent); nothing to search"
-        )
+        raise EmptySceneError("the orthomosaic has no valid pixels (all nodata / transparent); nothing to search")
     fp = shapely.union_all(polys)
     px_src = max(abs(mask_transform.a), abs(mask_transform.e))
     if info.is_geographic:

@@ -116,8 +116,7 @@ def parse_start_zones(obj: Any, *, crs: str | None = None) -> list[StartZone]:
         g = f["geometry"]
         if g.get("type") not in ("Polygon", "MultiPolygon", "Point", "MultiPoint"):
             raise InvalidGeometryError(
-                f"start zone feature {i} is a {g.get('type')!r}; "
-                "use Polygon, MultiPolygon, Point or MultiPoint"
+                f"start zone feature {i} is a {g.get('type')!r}; use Polygon, MultiPolygon, Point or MultiPoint"
             )
         try:
             geom = _shape(g)

@@ -1,0 +1,153 @@
+"""Experiment tasks: one planning run (suite, team, map, run, method, planner mode) each.
+
+A task carries its planning problem as a JSON-ready dict, so it pickles cheaply to a worker process and
+can be written out as a planning-problem file.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from service.experiment.settings import METHODS, ExperimentSettings
+
+TEAMS: tuple[str, ...] = ("homogeneous", "heterogeneous")
+SUITES: tuple[str, ...] = ("synthetic", "real")
+
+
+@dataclass(frozen=True)
+class Task:
+    """One planning run.
+
+    Attributes
+    ----------
+    suite, team : str
+        ``synthetic`` / ``real`` and ``homogeneous`` / ``heterogeneous``.
+    map_index : int
+        Map number within the suite.
+    map_name : str
+        Human-readable map name (``gmm-03``, ``lahaina`` ...).
+    run : int
+        Run number; the planner seed (random starts and initial controls) is ``run``.
+    method : str
+        Start-location method.
+    planner : str
+        ``spectral`` (the paper's planner), ``auto`` (spectral then joint refinement), or ``joint`` (one
+        type: the plain planner).
+    problem : dict
+        The planning-problem document (:class:`planner.spec.ProblemSpec` fields).
+    kind : str
+        ``protocol`` (a row of ``runs.csv``) or ``exhaustive`` (a row of ``exhaustive.csv``).
+    assignment : str
+        For ``exhaustive`` tasks: the candidate multiset (``c0+c0+c3``), else empty.
+    keep_paths : bool
+        Return the trajectories (for the figures).
+    """
+
+    suite: str
+    team: str
+    map_index: int
+    map_name: str
+    run: int
+    method: str
+    planner: str
+    problem: dict[str, Any] = field(repr=False)
+    kind: str = "protocol"
+    assignment: str = ""
+    keep_paths: bool = False
+
+
+def solver_options(settings: ExperimentSettings, planner: str) -> dict[str, Any]:
+    """Solver options of a task: the settings' solver plus the heterogeneous planner mode."""
+    opts = dict(settings.solver)
+    if planner in ("spectral", "auto", "joint"):
+        opts["heterogeneous"] = planner
+    return opts
+
+
+def planner_modes(team: str) -> tuple[str, ...]:
+    """Planner modes run for a team: spectral (and joint refinement, ``auto``) for heterogeneous teams."""
+    return ("spectral", "auto") if team == "heterogeneous" else ("spectral",)
+
+
+def protocol_tasks(
+    suite: str,
+    team: str,
+    maps: Sequence[tuple[str, Mapping[str, Any]]],
+    runs: int,
+    settings: ExperimentSettings,
+    methods: Sequence[str] = METHODS,
+) -> list[Task]:
+    """The protocol's tasks: every map x run x method x planner mode.
+
+    Parameters
+    ----------
+    suite, team : str
+        Suite and team names.
+    maps : sequence of (name, problem dict)
+        Each map's planning problem (without method, seed and options, which are set per task).
+    runs : int
+        Runs per map (seeds ``0 .. runs - 1``).
+    settings : ExperimentSettings
+        Solver options.
+    methods : sequence of str
+        Methods to compare.
+    """
+    tasks = []
+    for (mi, (name, doc)), run, method in itertools.product(enumerate(maps), range(runs), methods):
+        for planner in planner_modes(team):
+            problem = dict(doc)
+            problem.update(method=method, seed=run, options=solver_options(settings, planner))
+            tasks.append(Task(suite, team, mi, name, run, method, planner, problem, keep_paths=(mi == 0 and run == 0)))
+    return tasks
+
+
+def synthetic_maps(
+    team: str, n_maps: int, settings: ExperimentSettings, *, candidates_only: bool = False
+) -> list[tuple[str, dict[str, Any]]]:
+    """The synthetic suite's problems (see :mod:`planner.synthetic`), as ``(name, problem dict)``."""
+    from planner.synthetic import HETEROGENEOUS_TEAM, HOMOGENEOUS_TEAM, draw_map, synthetic_problem
+
+    members = HOMOGENEOUS_TEAM if team == "homogeneous" else HETEROGENEOUS_TEAM
+    out = []
+    for i in range(n_maps):
+        smap = draw_map(i, seed=settings.seed, type_names=[str(t["name"]) for t in members])
+        spec = synthetic_problem(
+            smap,
+            members,
+            horizon_steps=settings.horizon_steps,
+            dt=settings.dt,
+            n_coefficients=settings.n_coefficients,
+            candidates_only=candidates_only,
+        )
+        out.append((f"gmm-{i:02d}", spec.model_dump(mode="json")))
+    return out
+
+
+def synthetic_tasks(team: str, n_maps: int, runs: int, settings: ExperimentSettings) -> list[Task]:
+    """The synthetic suite's protocol tasks for a team."""
+    return protocol_tasks("synthetic", team, synthetic_maps(team, n_maps, settings), runs, settings)
+
+
+def exhaustive_tasks(n_maps: int, settings: ExperimentSettings) -> list[Task]:
+    """Exhaustive enumeration on the homogeneous synthetic maps with candidate points only.
+
+    Per map: ``multi_optimized`` (seed 0) and method ``fixed`` at every multiset of the candidates (each
+    start region replaced by its centroid, so a map has 3 to 5 candidates; 3 robots give at most 35
+    multisets), all with the same solver settings and seed 0.
+    """
+    tasks = []
+    opts = solver_options(settings, "spectral")
+    for mi, (name, doc) in enumerate(synthetic_maps("homogeneous", n_maps, settings, candidates_only=True)):
+        team = doc["team"][0]
+        cands = team["start_candidates"]
+        p = dict(doc, method="multi_optimized", seed=0, options=opts)
+        tasks.append(Task("synthetic", "homogeneous", mi, name, 0, "multi_optimized", "spectral", p, "exhaustive"))
+        for combo in itertools.combinations_with_replacement(range(len(cands)), int(team["count"])):
+            starts = [list(cands[c]) for c in combo]
+            p = dict(doc, method="fixed", seed=0, options=opts, starts=starts)
+            key = "+".join(f"c{c}" for c in combo)
+            tasks.append(Task("synthetic", "homogeneous", mi, name, 0, "fixed", "spectral", p, "exhaustive", key))
+    return tasks

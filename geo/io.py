@@ -428,3 +428,33 @@ def write_json_file(path: str | os.PathLike[str], obj: Any, *, indent: int | Non
     out = Path(path)
     out.write_text(json.dumps(obj, indent=indent, allow_nan=False) + "\n", encoding="utf-8")
     return out
+
+
+def write_geopackage(path: str | os.PathLike[str], layers: dict[str, dict[str, Any]]) -> Path:
+    """Write layers from :func:`geo.export.geopackage_layers` into one GeoPackage file (overwritten)."""
+    from pyogrio.raw import write
+
+    out = Path(path)
+    if out.exists():
+        out.unlink()
+    for i, (name, layer) in enumerate(layers.items()):
+        fields = layer["fields"]
+        write(
+            out,
+            layer["geometry"],
+            list(fields.values()),
+            list(fields.keys()),
+            layer=name,
+            driver="GPKG",
+            geometry_type=layer["geometry_type"],
+            crs=layer["crs"],
+            append=i > 0,
+        )
+    return out
+
+
+def write_text_file(path: str | os.PathLike[str], text: str) -> Path:
+    """Write UTF-8 text (KML, GPX, ...)."""
+    out = Path(path)
+    out.write_text(text, encoding="utf-8")
+    return out

@@ -187,7 +187,8 @@ def bench_starts(exhaustive: bool) -> None:
 
 
 def hetero_doc(method: str, seed: int, mode: str = "auto") -> dict[str, Any]:
-    d = ref_doc(method=method, seed=seed, horizon_steps=500)
+    starts = [[0.05, 0.05]] * 4 if method == "fixed" else None
+    d = ref_doc(method=method, seed=seed, horizon_steps=500, starts=starts)
     d["team"] = [
         {
             "name": "uav",
@@ -215,7 +216,7 @@ def bench_hetero(seeds: int) -> None:
         f"p 0.95), separate start sets, T = 500, {seeds} seeds"
     )
     emit()
-    methods = ["single_random", "multi_random", "single_optimized", "multi_optimized"]
+    methods = ["fixed", "single_random", "multi_random", "single_optimized", "multi_optimized"]
     res: dict[str, list[float]] = {m: [] for m in methods}
     walls: dict[str, list[float]] = {m: [] for m in methods}
     for seed in range(seeds):

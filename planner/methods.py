@@ -164,6 +164,7 @@ class _Runner:
         self.screen_schedule = [(f, self.opts.screen_iterations)]
         self.targets = spectral_targets(problem)
         self.screened = 0
+        self.nonfinite = False
 
     @staticmethod
     def _schedule(t: int, levels: int, iters: int) -> list[tuple[int, int]]:
@@ -237,6 +238,8 @@ class _Runner:
         res = prog.optimize(x0, iters, self.tracker.level(stage, f"{stage}: time level {factor}"))
         if res.cancelled:
             raise _Cancelled
+        if res.nonfinite or not math.isfinite(res.metric):
+            self.nonfinite = True
         job.x, job.prog, job.metric = res.x, prog, res.metric
         return res.metric
 
@@ -765,6 +768,8 @@ def plan(
         check_starts(problem, starts)
     except InfeasibleTeamError as exc:
         problems.append(str(exc))
+    if runner.nonfinite:
+        problems.append("the objective became non-finite during optimisation (numerical failure)")
     ok = math.isfinite(team) and not problems
     status = "converged" if ok else "failed"
     message = how + ("" if ok else "; " + "; ".join(problems))

@@ -209,6 +209,7 @@ class LevelResult:
     status: int
     message: str
     cancelled: bool
+    nonfinite: bool = False
 
 
 class Program:
@@ -406,8 +407,17 @@ class Program:
                     cancelled = True
                     raise
 
+        nonfinite = False
+
+        def fun(x: Array) -> tuple[float, Array]:
+            nonlocal nonfinite
+            value, grad = self(x)
+            if not (math.isfinite(value) and np.all(np.isfinite(grad))):
+                nonfinite = True
+            return value, grad
+
         res = minimize(
-            self,
+            fun,
             x0,
             jac=True,
             method="L-BFGS-B",
@@ -415,7 +425,9 @@ class Program:
             options={"maxiter": max_iterations, "maxcor": 20, "gtol": gtol, "ftol": ftol},
         )
         x = np.asarray(res.x, dtype=np.float64)
-        return LevelResult(x, self.metric(x), int(res.nit), int(res.nfev), int(res.status), str(res.message), cancelled)
+        return LevelResult(
+            x, self.metric(x), int(res.nit), int(res.nfev), int(res.status), str(res.message), cancelled, nonfinite
+        )
 
     def max_violation(self, x: Array) -> float:
         """Largest distance outside the true domain of any diff-drive sample (0 when all inside)."""

@@ -202,3 +202,21 @@ def test_evaluation_of_a_robot_that_never_sees_the_mass() -> None:
     assert ev.coverage[-1] == 0.0
     assert ev.detection_prob == 0.0
     assert ev.time_to_detect_s == pytest.approx((spec.horizon_steps - 1) * spec.dt)
+
+
+def test_non_finite_objective_is_never_success(small: dict[str, Any], monkeypatch: pytest.MonkeyPatch) -> None:
+    from planner.trajectory import Program
+
+    original = Program.__call__
+    calls = {"n": 0}
+
+    def poisoned(self: Program, x: np.ndarray) -> tuple[float, np.ndarray]:
+        calls["n"] += 1
+        value, grad = original(self, x)
+        return (math.nan, grad) if calls["n"] % 7 == 0 else (value, grad)
+
+    monkeypatch.setattr(Program, "__call__", poisoned)
+    result = plan(_spec(small, method="multi_random"))
+    assert not result.success
+    assert result.status == "failed"
+    assert "non-finite" in result.message

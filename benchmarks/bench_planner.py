@@ -242,6 +242,8 @@ def bench_hetero(seeds: int) -> None:
             ]
         )
     table(["method", "mean E (team, footprint)", "std err", "improvement over single_random", "paper", "wall s"], rows)
+    emit("(fixed: every robot at (0.05, 0.05); seeds change only the initial controls)")
+    emit()
     emit("### Spectral allocation vs joint planning (same team, multi_random and multi_optimized starts)")
     emit()
     rows = []

@@ -13,6 +13,7 @@ from collections.abc import Sequence
 
 COMMAND_MODULES: tuple[str, ...] = (
     "service.cli_plan",
+    "service.cli_experiment",
     "service.cli_server",
     "service.cli_geo",
 )

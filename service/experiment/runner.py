@@ -53,6 +53,7 @@ def run_task(task: Task) -> dict[str, Any]:
     except (PlannerError, ValueError) as exc:
         row.update(
             ergodic_metric=math.nan,
+            ergodic_metric_unit=math.nan,
             coverage_25=math.nan,
             coverage_50=math.nan,
             coverage_100=math.nan,
@@ -64,8 +65,10 @@ def run_task(task: Task) -> dict[str, Any]:
             message=str(exc)[:200],
         )
         return row
+    area = float(spec.domain.width * spec.domain.height)
     row.update(
         ergodic_metric=float(result.ergodic_metric),
+        ergodic_metric_unit=float(result.ergodic_metric) * area,
         coverage_25=ev.coverage_at(0.25),
         coverage_50=ev.coverage_at(0.5),
         coverage_100=ev.coverage_at(1.0),

@@ -1,5 +1,10 @@
 """The experiment's CSV files and tables: improvement over ``single_random`` with standard errors.
 
+Tables use ``ergodic_metric_unit``, the metric times the domain's area (``width * height``): the metric
+of the same plan on the domain rescaled to the unit square (the basis normalisation makes the metric scale
+as ``1 / area``; sensor filters are scale-free when sigmas scale with the domain), so maps of different
+sizes weigh alike. On the synthetic suite (unit square) the two are equal.
+
 Improvement of method ``m`` over the baseline on a suite / team / planner mode is the ratio of means,
 ``100 * (1 - mean(E_m) / mean(E_base))`` over the same (map, run) pairs. Its standard error is the
 delta-method one for a ratio of paired means: with ``R = mean(a) / mean(b)`` and ``d_i = a_i - R b_i``,
@@ -27,6 +32,7 @@ RUN_COLUMNS: tuple[str, ...] = (
     "method",
     "planner",
     "ergodic_metric",
+    "ergodic_metric_unit",
     "coverage_25",
     "coverage_50",
     "coverage_100",
@@ -62,6 +68,7 @@ SUMMARY_COLUMNS: tuple[str, ...] = (
 
 _FLOATS = {
     "ergodic_metric",
+    "ergodic_metric_unit",
     "coverage_25",
     "coverage_50",
     "coverage_100",
@@ -139,7 +146,11 @@ def improvement_table(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]
         planner, then method in :data:`~service.experiment.settings.METHODS` order.
     """
     groups: dict[tuple[str, str, str], dict[str, dict[tuple[int, int], Mapping[str, Any]]]] = {}
-    for r in rows:
+    copies: list[dict[str, Any]] = [dict(r) for r in rows]
+    for c in copies:
+        if not math.isfinite(float(c.get("ergodic_metric_unit", math.nan))):
+            c["ergodic_metric_unit"] = float(c["ergodic_metric"])
+    for r in copies:
         key = (str(r["suite"]), str(r["team"]), str(r["planner"]))
         groups.setdefault(key, {}).setdefault(str(r["method"]), {})[(int(r["map"]), int(r["run"]))] = r
     suite_order = {"synthetic": 0, "real": 1}
@@ -155,15 +166,15 @@ def improvement_table(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]
         for m in methods:
             runs = by_method[m]
             keys = sorted(runs)
-            e = np.array([float(runs[k]["ergodic_metric"]) for k in keys])
+            e = np.array([float(runs[k]["ergodic_metric_unit"]) for k in keys])
             mean, se = _mean_se(e)
             common = [k for k in keys if k in base]
             if m == BASELINE:
                 imp, imp_se = 0.0, 0.0
             elif common:
                 imp, imp_se = ratio_improvement(
-                    [float(runs[k]["ergodic_metric"]) for k in common],
-                    [float(base[k]["ergodic_metric"]) for k in common],
+                    [float(runs[k]["ergodic_metric_unit"]) for k in common],
+                    [float(base[k]["ergodic_metric_unit"]) for k in common],
                 )
             else:
                 imp, imp_se = math.nan, math.nan

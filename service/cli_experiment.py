@@ -1,0 +1,127 @@
+"""``ergosar experiment``: reproduce the paper's start-location experiments on this machine."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+
+def register(sub: Any) -> None:
+    """Add the ``experiment`` sub-command."""
+    p = sub.add_parser(
+        "experiment",
+        help="run the start-location experiments (synthetic / real-world suites) and print the tables",
+        description="Plan every map x run x method of a suite in parallel and compare the improvement of each "
+        "start-location method over single_random with the paper's figures.",
+    )
+    p.add_argument(
+        "--suite",
+        choices=["synthetic", "real", "all"],
+        action="append",
+        help="suite(s) to run (repeatable; default all)",
+    )
+    p.add_argument(
+        "--team",
+        choices=["homogeneous", "heterogeneous", "all"],
+        action="append",
+        help="team(s) to run (repeatable; default all)",
+    )
+    p.add_argument("--maps", type=int, default=None, help="maps per suite (default: the paper's 10 / 5)")
+    p.add_argument("--runs", type=int, default=5, help="runs (seeds) per map (default 5)")
+    p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="worker processes (default 2)")
+    p.add_argument("--out", type=Path, default=Path("experiment-results"), help="output directory")
+    p.add_argument("--horizon", type=int, default=None, help="samples per robot (default 300)")
+    p.add_argument("--iterations", type=int, default=None, help="L-BFGS iterations at the finest level (150)")
+    p.add_argument("--no-exhaustive", action="store_true", help="skip the exhaustive-enumeration gap")
+    p.add_argument("--no-figures", action="store_true", help="do not write PNG figures")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def _pick(values: list[str] | None, all_values: tuple[str, ...]) -> list[str]:
+    if not values or "all" in values:
+        return list(all_values)
+    return [v for v in all_values if v in values]
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``ergosar experiment``; returns 0, or 2 on bad arguments / missing data."""
+    from dataclasses import replace
+
+    from rich.console import Console
+
+    from service.experiment import ExperimentSettings, run_experiment
+    from service.experiment.real import available
+    from service.experiment.suites import SUITES, TEAMS
+    from service.experiment.tables import targets
+
+    suites = _pick(args.suite, SUITES)
+    teams = _pick(args.team, TEAMS)
+    if args.maps is not None and args.maps < 1 or args.runs < 1 or args.jobs < 1:
+        print("ergosar experiment: --maps, --runs and --jobs must be at least 1", file=sys.stderr)
+        return 2
+    if "real" in suites and not available():
+        print(
+            "ergosar experiment: the real-world suite needs ../shared/data/real and experiments/real/*.geojson",
+            file=sys.stderr,
+        )
+        return 2
+    settings = ExperimentSettings()
+    if args.horizon is not None:
+        settings = replace(settings, horizon_steps=args.horizon)
+    if args.iterations is not None:
+        settings = replace(settings, solver={**settings.solver, "max_iterations": args.iterations})
+    res = run_experiment(
+        args.out,
+        suites=suites,
+        teams=teams,
+        settings=settings,
+        maps=args.maps,
+        runs=args.runs,
+        jobs=args.jobs,
+        exhaustive=not args.no_exhaustive,
+        figures=not args.no_figures,
+        progress=not args.no_progress and sys.stderr.isatty(),
+    )
+    show_table(res["table"], res["gap"], Console())
+    for t in targets(res["table"]):
+        ok = "met" if t["met_improvement"] else f"missed by {t['paper_pct'] - t['improvement_pct']:.1f} points"
+        print(
+            f"{t['suite']} {t['team']}: multi_optimized {t['improvement_pct']:.1f}% vs paper {t['paper_pct']:.2f}% "
+            f"({ok}); ordering {'holds' if t['ordering'] else 'does not hold'}"
+        )
+    print(f"{len(res['rows']) + len(res['exhaustive'])} runs in {res['wall_s']:.0f} s; results in {args.out}")
+    return 0
+
+
+def show_table(table: Any, gap: Any, console: Any) -> None:
+    """Print the improvement table (and the exhaustive gap) with rich."""
+    from rich.table import Table
+
+    from service.experiment.tables import table_lines
+
+    lines = table_lines(table)
+    t = Table(title="ergodic metric (domain-normalised) and improvement over single_random")
+    for h in lines[0]:
+        t.add_column(h, overflow="fold")
+    for r in lines[1:]:
+        t.add_row(*r)
+    console.print(t)
+    if gap:
+        g = Table(title="multi_optimized vs exhaustive enumeration of start multisets (candidate points)")
+        for h in ("map", "multisets", "multi_optimized", "best fixed", "best multiset", "gap", "rank"):
+            g.add_column(h)
+        for x in gap:
+            g.add_row(
+                str(x["map_name"]),
+                str(x["n_assignments"]),
+                f"{x['multi_optimized']:.3e}",
+                f"{x['best']:.3e}",
+                str(x["best_assignment"]),
+                f"{x['gap_pct']:+.1f}%",
+                str(x["rank"]),
+            )
+        console.print(g)

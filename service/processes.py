@@ -98,7 +98,7 @@ class Process:
         return self.work(ctx, self.inputs_model.model_validate(inputs))
 
     def input_descriptions(self) -> dict[str, dict[str, Any]]:
-        """Return the OGC input descriptions (one JSON schema per input)."""
+        """Return the OGC input descriptions: title, description, occurrence, a self-contained JSON schema."""
         schema = self.inputs_model.model_json_schema(ref_template="#/$defs/{model}")
         defs = schema.get("$defs", {})
         required = set(schema.get("required", []))
@@ -106,18 +106,39 @@ class Process:
         for name, prop in schema.get("properties", {}).items():
             field = self.inputs_model.model_fields[name]
             sub = dict(prop)
-            if defs:
-                sub["$defs"] = defs
+            used = _referenced_defs(sub, defs)
+            if used:
+                sub["$defs"] = used
+            description = field.description or ""
+            if not description and isinstance(field.annotation, type) and field.annotation.__doc__:
+                description = field.annotation.__doc__.strip().split("\n")[0]
             out[name] = {
                 "title": prop.get("title", name),
-                "description": field.description or (field.annotation.__doc__ or "").strip().split("\n")[0]
-                if isinstance(field.annotation, type)
-                else field.description or "",
+                "description": description,
                 "minOccurs": 1 if name in required else 0,
                 "maxOccurs": 1,
                 "schema": sub,
             }
         return out
+
+
+def _referenced_defs(node: Any, defs: dict[str, Any]) -> dict[str, Any]:
+    """Return the ``$defs`` entries ``node`` refers to, directly or through other entries."""
+    found: dict[str, Any] = {}
+    stack = [node]
+    while stack:
+        item = stack.pop()
+        if isinstance(item, dict):
+            ref = item.get("$ref")
+            if isinstance(ref, str) and ref.startswith("#/$defs/"):
+                key = ref.rsplit("/", 1)[1]
+                if key not in found and key in defs:
+                    found[key] = defs[key]
+                    stack.append(defs[key])
+            stack.extend(item.values())
+        elif isinstance(item, list):
+            stack.extend(item)
+    return found
 
 
 def _feature_collection_schema(geometry: str) -> dict[str, Any]:

@@ -255,8 +255,9 @@ class JobStore:
         IdempotencyConflictError
             The key was used before for a different request.
         """
-        digest = request_hash(process_id, inputs)
+        digest = request_hash(process_id, inputs) if idempotency_key is not None else None
         if idempotency_key is not None:
+            assert digest is not None
             existing = self._by_idempotency_key(owner, idempotency_key)
             if existing is not None:
                 return self._same_request(existing, digest), False
@@ -287,9 +288,9 @@ class JobStore:
             if existing is None:
                 raise
             return self._same_request(existing, digest), False
-        job = self.get_job(job_id)
-        assert job is not None
-        return job, True
+        return JobRecord.from_row(
+            {**values, **dict.fromkeys(("started", "finished", "heartbeat", "lease", "worker", "results", "error"))}
+        ), True
 
     def _by_idempotency_key(self, owner: str, key: str) -> tuple[JobRecord, str | None] | None:
         stmt = sa.select(jobs_table).where(jobs_table.c.owner == owner, jobs_table.c.idempotency_key == key)

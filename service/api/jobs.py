@@ -5,11 +5,11 @@ from __future__ import annotations
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, Query, Request
-from fastapi.responses import FileResponse
+from fastapi.responses import FileResponse, JSONResponse
 
 from service.api.links import link, url
 from service.deps import ArtifactsDep, JobStoreDep, OwnerDep, get_owner
-from service.errors import NO_SUCH_JOB, RESULT_NOT_READY, ServiceError, no_such_job
+from service.errors import RESULT_NOT_READY, ServiceError, invalid_field, no_such_job
 from service.models import JobList, JobResults, Link, ProblemDetails, StatusInfo
 from service.processes import GEOTIFF, INFORMATION_MAP_FILE
 from service.store import FAILED, STATUSES, SUCCESSFUL, JobRecord
@@ -57,12 +57,7 @@ def list_jobs(
     statuses = [s for value in status or [] for s in value.split(",") if s]
     for s in statuses:
         if s not in STATUSES:
-            raise ServiceError(
-                422,
-                NO_SUCH_JOB.replace("no-such-job", "invalid-parameter"),
-                "Invalid parameter",
-                f"status: {s!r} is not one of {list(STATUSES)}",
-            )
+            raise invalid_field("status", f"{s!r} is not one of {list(STATUSES)}")
     processes = [p for value in process_id or [] for p in value.split(",") if p]
     jobs, total = store.list_jobs(owner=owner, statuses=statuses, process_ids=processes, limit=limit, offset=offset)
     base = str(request.url.remove_query_params(["offset"]))
@@ -88,9 +83,12 @@ def _job(store: Any, job_id: str, owner: str, *, with_results: bool = False) -> 
 
 
 @router.get("/{job_id}", response_model=StatusInfo, name="get_job", summary="Job status", responses=_PROBLEMS)
-def get_job(job_id: str, request: Request, store: JobStoreDep, owner: OwnerDep) -> StatusInfo:
+async def get_job(job_id: str, request: Request, store: JobStoreDep, owner: OwnerDep) -> JSONResponse:
     """Return a job's status document (progress 0-100, message, timestamps, links)."""
-    return status_info(request, _job(store, job_id, owner))
+    # Clients poll this, so it runs on the event loop: one primary-key read (WAL readers never wait for
+    # writers) costs less than the hop to the thread pool, and the document is serialised once.
+    job = _job(store, job_id, owner)
+    return JSONResponse(status_info(request, job).model_dump(mode="json"))
 
 
 @router.delete("/{job_id}", response_model=StatusInfo, name="dismiss_job", summary="Dismiss a job", responses=_PROBLEMS)

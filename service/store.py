@@ -17,7 +17,7 @@ from __future__ import annotations
 import hashlib
 import json
 import uuid
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 from typing import Any
@@ -123,7 +123,7 @@ class JobRecord:
     idempotency_key: str | None
 
     @classmethod
-    def from_row(cls, row: sa.RowMapping) -> JobRecord:
+    def from_row(cls, row: Mapping[Any, Any]) -> JobRecord:
         """Build a record from a ``jobs`` row mapping."""
         return cls(
             id=row["id"],
@@ -282,7 +282,7 @@ class JobStore:
             with self.engine.connect() as conn:
                 conn.execute(jobs_table.insert().values(**values))
         except IntegrityError:
-            if idempotency_key is None:
+            if idempotency_key is None or digest is None:
                 raise
             existing = self._by_idempotency_key(owner, idempotency_key)
             if existing is None:
@@ -322,7 +322,7 @@ class JobStore:
             return None
         data = dict(row)
         data.setdefault("results", None)
-        return JobRecord.from_row(data)  # type: ignore[arg-type]
+        return JobRecord.from_row(data)
 
     def list_jobs(
         self,
@@ -352,7 +352,7 @@ class JobStore:
         with self.engine.connect() as conn:
             rows = conn.execute(stmt).mappings().all()
             total = int(conn.execute(count).scalar_one())
-        return [JobRecord.from_row({**r, "results": None}) for r in rows], total  # type: ignore[arg-type]
+        return [JobRecord.from_row({**r, "results": None}) for r in rows], total
 
     def dismiss(self, job_id: str, *, owner: str | None = None) -> JobRecord | None:
         """Dismiss a job: an unfinished job becomes ``dismissed`` at once and its worker is told to stop.

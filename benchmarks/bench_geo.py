@@ -2,10 +2,11 @@
 
 Generates (once, into a cache directory outside the repository: ``$ERGOSAR_BENCH_CACHE`` or
 ``<tmp>/ergosar-bench-geo``) 3-band, tiled, deflate-compressed GeoTIFFs of 20,000 x 20,000 px (with and
-without internal overviews) and 5,000 x 5,000 px, at 0.1 m/px in UTM 15N, whose corners are nodata (an
-octagonal footprint), and GeoJSON (CRS84) files of 1,000 / 10,000 / 40,000 building polygons with CRASAR
-labels. Each measurement runs ``ergosar prepare`` in a fresh subprocess and reports the prepare wall time
-and the process's peak resident memory (``resource.getrusage(RUSAGE_SELF).ru_maxrss``, imports included).
+without internal overviews) at 0.1 m/px and 5,000 x 5,000 px at 0.4 m/px (the same 2 km x 2 km of
+ground), in UTM 15N, whose corners are nodata (an octagonal footprint), and GeoJSON (CRS84) files of
+1,000 / 10,000 / 40,000 building polygons with CRASAR labels. Each measurement runs ``ergosar prepare``
+in a fresh subprocess and reports the prepare wall time and the process's peak resident memory
+(:func:`peak_rss_mb`, imports included).
 
 Target: the 20,000 x 20,000 mosaic with 10,000 polygons prepares in under 10 s with a peak under 500 MB;
 the cost follows the planning grid and the polygon count, not the mosaic's pixel count.
@@ -40,8 +41,8 @@ def cache_dir() -> Path:
     return d
 
 
-def make_mosaic(path: Path, size: int, overviews: bool) -> Path:
-    """A size x size RGB GeoTIFF, 512 px tiles, deflate; pixels outside an octagon are nodata (0)."""
+def make_mosaic(path: Path, size: int, overviews: bool, res: float = RES) -> Path:
+    """A size x size RGB GeoTIFF at ``res`` m/px, 512 px deflate tiles; outside an octagon nodata (0)."""
     if path.exists():
         return path
     import rasterio
@@ -57,7 +58,7 @@ def make_mosaic(path: Path, size: int, overviews: bool) -> Path:
         "count": 3,
         "dtype": "uint8",
         "crs": CRS,
-        "transform": Affine(RES, 0.0, X0, 0.0, -RES, Y0),
+        "transform": Affine(res, 0.0, X0, 0.0, -res, Y0),
         "tiled": True,
         "blockxsize": 512,
         "blockysize": 512,
@@ -135,6 +136,19 @@ def make_zones(path: Path, size_px: int) -> Path:
     return path
 
 
+def peak_rss_mb() -> float:
+    """Peak resident set of this process in MB: ``VmHWM`` on Linux (``ru_maxrss`` carries the parent's
+    peak across fork + exec there), ``getrusage`` elsewhere."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak / 1024 / (1024 if sys.platform == "darwin" else 1)
+
+
 def worker(args: argparse.Namespace) -> int:
     """Run one ``ergosar prepare`` in this process and print its time and peak RSS as JSON."""
     sys.path.insert(0, str(ROOT))
@@ -158,8 +172,7 @@ def worker(args: argparse.Namespace) -> int:
         ]
     )
     t1 = time.perf_counter()
-    peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    print(json.dumps({"code": code, "prepare_s": t1 - t0, "import_s": t0 - t_import, "peak_mb": peak_kb / 1024}))
+    print(json.dumps({"code": code, "prepare_s": t1 - t0, "import_s": t0 - t_import, "peak_mb": peak_rss_mb()}))
     return 0
 
 
@@ -209,18 +222,14 @@ def main() -> int:
     t0 = time.perf_counter()
     big_ovr = make_mosaic(cache / "mosaic_20000_ovr.tif", 20000, overviews=True)
     big = make_mosaic(cache / "mosaic_20000.tif", 20000, overviews=False)
-    small = make_mosaic(cache / "mosaic_5000_ovr.tif", 5000, overviews=True)
+    small = make_mosaic(cache / "mosaic_5000_0.4m_ovr.tif", 5000, overviews=True, res=0.4)
     polys = {n: make_buildings(cache / f"buildings_{n}.geojson", n, 20000) for n in (1000, 10000, 40000)}
-    small_polys = make_buildings(cache / "buildings_10000_small.geojson", 10000, 5000)
-    zones, small_zones = (
-        make_zones(cache / "zones_20000.geojson", 20000),
-        make_zones(cache / "zones_5000.geojson", 5000),
-    )
+    zones = make_zones(cache / "zones_20000.geojson", 20000)
     gen_s = time.perf_counter() - t0
     runs = [
         ("20,000^2 (4.0e8 px), overviews", big_ovr, 10000, polys[10000], zones, 256, True),
-        ("20,000^2 (4.0e8 px), no overviews", big, 10000, polys[10000], zones, 256, False),
-        ("5,000^2 (2.5e7 px), overviews", small, 10000, small_polys, small_zones, 256, False),
+        ("20,000^2 (4.0e8 px), no overviews", big, 10000, polys[10000], zones, 256, True),
+        ("5,000^2 (2.5e7 px, same 2 km ground), overviews", small, 10000, polys[10000], zones, 256, False),
         ("20,000^2, overviews", big_ovr, 10000, polys[10000], zones, 128, False),
         ("20,000^2, overviews", big_ovr, 10000, polys[10000], zones, 512, False),
         ("20,000^2, overviews", big_ovr, 1000, polys[1000], zones, 256, False),
@@ -240,7 +249,7 @@ def main() -> int:
     )
     body = "".join(f"| {a} | {b:,} | {c} | {d:.2f} | {e:.2f} | {f:.0f} | {g} |\n" for a, b, c, d, e, f, g in rows)
     note = (
-        f"\n3-band uint8 GeoTIFFs, 512 px deflate tiles, nodata corners, 0.1 m/px; {os.cpu_count()} CPUs; "
+        f"\n3-band uint8 GeoTIFFs, 512 px deflate tiles, nodata corners, 2 km x 2 km of ground; {os.cpu_count()} CPUs; "
         f"inputs generated or reused from the cache in {gen_s:.0f} s ({cache}).\n"
     )
     text = "# ergosar prepare benchmark\n\n" + head + body + note

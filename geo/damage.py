@@ -433,6 +433,79 @@ def _reproject_geoms(geoms: GeometryArray, src: str, dst: str) -> GeometryArray:
     return np.asarray(shapely.transform(geoms, fn), dtype=object)
 
 
+def _clip_halfplane(
+    pts: npt.NDArray[np.float64], dist: npt.NDArray[np.float64]
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """One Sutherland-Hodgman step for a batch of rings.
+
+    ``pts`` is ``(N, K, 2)``, each ring padded by repeating its first vertex; ``dist`` is ``(N, K)``, the
+    signed distance of each vertex to the clip line (>= 0 is kept). Returns the clipped rings, padded the
+    same way, and a ``(N, K')`` validity mask (all False for a ring clipped away).
+    """
+    prev = np.roll(pts, 1, axis=1)
+    dprev = np.roll(dist, 1, axis=1)
+    inside, inside_prev = dist >= 0, dprev >= 0
+    cross = inside != inside_prev
+    with np.errstate(invalid="ignore", divide="ignore"):
+        tpar = np.where(cross, dprev / np.where(cross, dprev - dist, 1.0), 0.0)
+    inter = prev + (pts - prev) * tpar[..., None]
+    n, k = dist.shape
+    out = np.empty((n, 2 * k, 2))
+    out[:, 0::2], out[:, 1::2] = inter, pts
+    valid = np.empty((n, 2 * k), dtype=bool)
+    valid[:, 0::2], valid[:, 1::2] = cross, inside
+    order = np.argsort(~valid, axis=1, kind="stable")
+    out = np.take_along_axis(out, order[..., None], axis=1)
+    valid = np.take_along_axis(valid, order, axis=1)
+    width = max(1, int(valid.sum(axis=1).max()))
+    out, valid = out[:, :width], valid[:, :width]
+    out = np.where(valid[..., None], out, out[:, :1])  # pad with the first kept vertex (zero-area edges)
+    return out, valid
+
+
+def _exact_areas(
+    geoms: GeometryArray, rows: int, cols: int, out: npt.NDArray[np.float64], chunk: int = 100_000
+) -> None:
+    """Add each polygon's exact covered area per unit cell to ``out`` (geometries in pixel coordinates).
+
+    Every ring is clipped to every cell its bounding box touches (vectorised Sutherland-Hodgman: exact
+    for any simple ring against a convex window); exterior rings add their area, holes subtract theirs.
+    """
+    parts, _ = shapely.get_parts(geoms, return_index=True)
+    rings, ring_part = shapely.get_rings(parts, return_index=True)
+    sign = np.where(np.r_[True, ring_part[1:] != ring_part[:-1]], 1.0, -1.0)
+    coords, ring_of = shapely.get_coordinates(rings, return_index=True)
+    counts = np.bincount(ring_of, minlength=len(rings)) - 1  # without the closing vertex
+    first = np.r_[0, np.cumsum(counts + 1)[:-1]]
+    k = int(counts.max())
+    slot = np.minimum(np.arange(k)[None, :], counts[:, None] - 1)
+    slot = np.where(np.arange(k)[None, :] < counts[:, None], slot, 0)
+    padded = coords[first[:, None] + slot]  # (R, K, 2), padded with vertex 0
+    lo, hi = padded.min(axis=1), padded.max(axis=1)
+    c0 = np.clip(np.floor(lo[:, 0]), 0, cols - 1).astype(np.int64)
+    c1 = np.clip(np.ceil(hi[:, 0]) - 1, -1, cols - 1).astype(np.int64)
+    r0 = np.clip(np.floor(lo[:, 1]), 0, rows - 1).astype(np.int64)
+    r1 = np.clip(np.ceil(hi[:, 1]) - 1, -1, rows - 1).astype(np.int64)
+    ncol, nrow = np.maximum(c1 - c0 + 1, 0), np.maximum(r1 - r0 + 1, 0)
+    ncell = ncol * nrow
+    ri = np.repeat(np.arange(len(rings)), ncell)
+    kk = np.arange(ri.size) - np.repeat(np.cumsum(ncell) - ncell, ncell)
+    cc = c0[ri] + kk % np.maximum(ncol[ri], 1)
+    rr = r0[ri] + kk // np.maximum(ncol[ri], 1)
+    for s0 in range(0, ri.size, chunk):
+        sl = slice(s0, s0 + chunk)
+        pts, cx, cy = padded[ri[sl]], cc[sl].astype(np.float64), rr[sl].astype(np.float64)
+        valid = np.ones(pts.shape[:2], dtype=bool)
+        for axis, edge, direction in ((0, cx, 1.0), (0, cx + 1.0, -1.0), (1, cy, 1.0), (1, cy + 1.0, -1.0)):
+            dist = direction * (pts[..., axis] - edge[:, None])
+            dist = np.where(valid, dist, dist[:, :1])
+            pts, valid = _clip_halfplane(pts, dist)
+        x, y = pts[..., 0], pts[..., 1]
+        area = 0.5 * np.abs(np.sum(x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y, axis=1))
+        area = np.where(valid.any(axis=1), area, 0.0)
+        np.add.at(out, (rr[sl], cc[sl]), sign[ri[sl]] * area)
+
+
 def rasterize_damage(
     polygons: Sequence[Any] | GeometryArray,
     *,
@@ -452,8 +525,10 @@ def rasterize_damage(
     out_shape
         ``(rows, cols)``.
     max_cells_exact
-        A polygon whose bounding box spans at most this many cells is intersected exactly with each cell;
-        larger ones are burnt on a ``supersample``-times finer grid and averaged.
+        A polygon whose bounding box spans at most this many cells gets exact polygon-cell intersection
+        areas; larger ones are burnt on a ``supersample``-times finer grid and averaged.
+    supersample
+        Refinement factor of that burn.
 
     Returns
     -------
@@ -469,35 +544,16 @@ def rasterize_damage(
     if transform.b != 0 or transform.d != 0 or transform.a <= 0 or transform.e >= 0:
         raise ValueError("rasterize_damage needs a north-up transform (a > 0, e < 0, no rotation)")
     a, c, e, f = transform.a, transform.c, transform.e, transform.f
-    cell_area = a * -e
     b = shapely.bounds(geoms)
-    ok = np.all(np.isfinite(b), axis=1)
-    c0 = np.floor((b[:, 0] - c) / a)
-    c1 = np.ceil((b[:, 2] - c) / a) - 1
-    r0 = np.floor((b[:, 3] - f) / e)
-    r1 = np.ceil((b[:, 1] - f) / e) - 1
-    c0 = np.clip(c0, 0, cols - 1)
-    c1 = np.clip(c1, -1, cols - 1)
-    r0 = np.clip(r0, 0, rows - 1)
-    r1 = np.clip(r1, -1, rows - 1)
-    ok &= (c1 >= c0) & (r1 >= r0) & (b[:, 2] > c) & (b[:, 0] < c + a * cols) & (b[:, 1] < f) & (b[:, 3] > f + e * rows)
-    ncol = np.where(ok, c1 - c0 + 1, 0).astype(np.int64)
-    nrow = np.where(ok, r1 - r0 + 1, 0).astype(np.int64)
-    ncell = ncol * nrow
+    ok = np.all(np.isfinite(b), axis=1) & ~shapely.is_empty(geoms)
+    ok &= (b[:, 2] > c) & (b[:, 0] < c + a * cols) & (b[:, 1] < f) & (b[:, 3] > f + e * rows)
+    ncell = np.where(ok, (np.ceil((b[:, 2] - b[:, 0]) / a) + 1) * (np.ceil((b[:, 3] - b[:, 1]) / -e) + 1), 0)
     small = ok & (ncell <= max_cells_exact)
     big = ok & ~small
-    idx = np.flatnonzero(small)
-    if idx.size:
-        counts = ncell[idx]
-        gi = np.repeat(idx, counts)
-        start = np.repeat(np.cumsum(counts) - counts, counts)
-        k = np.arange(gi.size) - start
-        nc = ncol[gi]
-        cc = (c0[gi] + k % nc).astype(np.int64)
-        rr = (r0[gi] + k // nc).astype(np.int64)
-        boxes = shapely.box(c + cc * a, f + (rr + 1) * e, c + (cc + 1) * a, f + rr * e)
-        area = shapely.area(shapely.intersection(geoms[gi], boxes))
-        np.add.at(out, (rr, cc), area / cell_area)
+    if small.any():
+        # pixel space: u = (x - c) / a (column), v = (y - f) / e (row, growing southwards)
+        pix = shapely.transform(geoms[small], lambda xy: np.column_stack([(xy[:, 0] - c) / a, (xy[:, 1] - f) / e]))
+        _exact_areas(np.asarray(pix, dtype=object), rows, cols, out)
     if big.any():
         s = int(supersample)
         fine = _rio_rasterize(

@@ -38,6 +38,9 @@ DEFAULT_MAX_PIXELS = 2_000_000_000
 DEFAULT_MAX_READ_BYTES = 256 * 1024 * 1024
 """Default budget on the bytes of one decimated read (``out_shape`` x bands x itemsize)."""
 
+GDAL_CACHE_MB = 64
+"""GDAL block cache bound (MB) set for the process unless ``GDAL_CACHEMAX`` is already set."""
+
 _TIFF_MAGIC = (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+")
 
 
@@ -47,6 +50,9 @@ def _configure_process_env() -> None:
     if "VRT" not in skip.split():
         os.environ["GDAL_SKIP"] = (skip + " VRT").strip()
     os.environ["GDAL_DISABLE_READDIR_ON_OPEN"] = "EMPTY_DIR"
+    # a bounded block cache: a decimated read of a mosaic without overviews decodes every tile once, and
+    # GDAL's default cache (5% of RAM) would keep them all
+    os.environ.setdefault("GDAL_CACHEMAX", str(GDAL_CACHE_MB))
 
 
 _configure_process_env()
@@ -54,8 +60,13 @@ _configure_process_env()
 
 @contextmanager
 def gdal_env() -> Iterator[None]:
-    """A ``rasterio.Env`` with the hardening options of ``service-conventions.md``."""
-    with rasterio.Env(GDAL_SKIP="VRT", GDAL_DISABLE_READDIR_ON_OPEN="EMPTY_DIR", CPL_DEBUG="OFF"):
+    """A ``rasterio.Env`` with the hardening options of ``service-conventions.md`` (and threaded decoding)."""
+    with rasterio.Env(
+        GDAL_SKIP="VRT",
+        GDAL_DISABLE_READDIR_ON_OPEN="EMPTY_DIR",
+        GDAL_NUM_THREADS="ALL_CPUS",
+        CPL_DEBUG="OFF",
+    ):
         yield
 
 
@@ -284,6 +295,39 @@ def inspect_raster(path: str | os.PathLike[str], *, max_pixels: int | None = Non
     return info
 
 
+def _decimated_mask(
+    ds: rasterio.io.DatasetReader, rows: int, cols: int, fill_value: float | None, fill_tolerance: float
+) -> npt.NDArray[np.bool_]:
+    """Valid pixels at ``(rows, cols)`` from one dataset-level decimated read (each tile decoded once).
+
+    Alpha band > 0, else any band not equal to its nodata value; a GDAL mask band (internal / ``.msk``)
+    is read through ``dataset_mask``. Pixels painted ``fill_value`` in every colour band are invalid too.
+    """
+    interp = [ci.name for ci in ds.colorinterp]
+    alpha = [i for i, name in enumerate(interp) if name == "alpha"]
+    colour = [i for i, name in enumerate(interp) if name != "alpha"] or [0]
+    flags = ds.mask_flag_enums
+    px = ds.read(out_shape=(ds.count, rows, cols))
+    if alpha:
+        valid = px[alpha[0]] > 0
+    elif any(MaskFlags.nodata in f for f in flags):
+        valid = np.zeros((rows, cols), dtype=bool)
+        for i, (f, nd) in enumerate(zip(flags, ds.nodatavals, strict=True)):
+            if MaskFlags.nodata not in f or nd is None:
+                valid[:] = True
+                break
+            band = px[i]
+            valid |= ~np.isnan(band) if np.isnan(nd) else band != nd
+    elif all(MaskFlags.all_valid in f for f in flags):
+        valid = np.ones((rows, cols), dtype=bool)
+    else:
+        valid = ds.dataset_mask(out_shape=(rows, cols)) > 0
+    if fill_value is not None:
+        col = px[colour].astype(np.float64)
+        valid &= ~np.all(np.abs(col - float(fill_value)) <= float(fill_tolerance), axis=0)
+    return np.asarray(valid, dtype=bool)
+
+
 def read_valid_mask(
     path: str | os.PathLike[str],
     *,
@@ -346,11 +390,7 @@ def read_valid_mask(
                 f"budget of {budget}; use a smaller planning grid"
             )
         try:
-            mask = ds.dataset_mask(out_shape=(rows, cols)) > 0
-            if fill_value is not None:
-                colour = [i + 1 for i, ci in enumerate(ds.colorinterp) if ci.name != "alpha"]
-                px = ds.read(colour, out_shape=(len(colour), rows, cols)).astype(np.float64)
-                mask &= ~np.all(np.abs(px - float(fill_value)) <= float(fill_tolerance), axis=0)
+            mask = _decimated_mask(ds, rows, cols, fill_value, fill_tolerance)
         except RasterioError as exc:
             raise RasterError(
                 f"{p.name!r} has corrupt or truncated image data; re-export or re-upload the GeoTIFF"

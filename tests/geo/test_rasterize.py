@@ -59,3 +59,25 @@ def test_large_polygon_uses_supersampled_burn_close_to_exact() -> None:
 def test_non_north_up_transform_refused() -> None:
     with pytest.raises(ValueError, match="north-up"):
         rasterize_damage([shapely.box(0, 0, 1, 1)], transform=Affine(1, 0, 0, 0, 1, 0), out_shape=(2, 2))
+
+
+def test_exact_areas_match_shapely_on_concave_polygons_with_holes() -> None:
+    rng = np.random.default_rng(7)
+    polys = []
+    for _ in range(60):
+        cx, cy = rng.uniform(1, 9, 2)
+        ang = np.sort(rng.uniform(0, 2 * np.pi, 9))
+        rad = rng.uniform(0.3, 1.8, 9)  # star-shaped, usually concave
+        p = shapely.Polygon(np.column_stack([cx + rad * np.cos(ang), cy + rad * np.sin(ang)]))
+        if rng.random() < 0.3:
+            p = p.difference(shapely.Point(cx, cy).buffer(0.2, 3))
+        polys.append(shapely.make_valid(p))
+    polys.append(shapely.MultiPolygon([shapely.box(0.2, 0.2, 0.7, 0.9), shapely.box(3.1, 3.1, 5.9, 3.3)]))
+    t = Affine(0.5, 0.0, 0.0, 0.0, -0.5, 10.0)
+    got = rasterize_damage(polys, transform=t, out_shape=(20, 20))
+    want = np.zeros((20, 20))
+    for r in range(20):
+        for c in range(20):
+            cell = shapely.box(c * 0.5, 10 - (r + 1) * 0.5, (c + 1) * 0.5, 10 - r * 0.5)
+            want[r, c] = sum(shapely.intersection(p, cell).area for p in polys) / 0.25
+    np.testing.assert_allclose(got, want, atol=1e-9)

@@ -35,7 +35,11 @@ format: install
 	$(VENV)/bin/ruff format planner geo service tests benchmarks
 	$(VENV)/bin/ruff check --fix planner geo service tests benchmarks
 
-bench: bench-planner bench-geo bench-service bench-experiment
+# the whole set within ~15 minutes on 2 cores: the planner benchmark in its quick form
+bench: install
+	mkdir -p bench-results
+	$(PY) benchmarks/bench_planner.py --quick --out bench-results/planner.md
+	$(MAKE) bench-geo bench-service bench-experiment
 
 bench-planner: install
 	mkdir -p bench-results

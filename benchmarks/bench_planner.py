@@ -85,6 +85,7 @@ def bench_motion_a(reps: int) -> None:
         for label, opts in (
             ("ergosar default (3 levels, 400 it)", {}),
             ("ergosar fast (1 level, 250 it)", {"levels": 1, "max_iterations": 250}),
+            ("ergosar quality (3 levels, 1000 it)", {"max_iterations": 1000}),
         ):
             spec = ProblemSpec.model_validate(ref_doc(method="fixed", starts=[[0.05, 0.05]] * 4, options=opts))
             t0 = time.perf_counter()
@@ -110,17 +111,21 @@ def bench_motion_b() -> None:
     emit()
     doc = ref_doc(method="fixed", starts=[[0.05, 0.05]] * 4)
     doc["team"][0]["motion"] = {"model": "diff_drive", "max_speed": 0.005, "max_curvature": 10.0}
-    spec = ProblemSpec.model_validate(doc)
-    t0 = time.perf_counter()
-    r = plan(spec)
-    wall = time.perf_counter() - t0
-    steps = np.concatenate([np.linalg.norm(np.diff(t.positions, axis=0), axis=1) for t in r.trajectories])
-    curv = max(max_curvature_violation(t.positions, 10.0, 0.005) for t in r.trajectories)
-    pos = np.concatenate(r.positions())
-    table(
-        ["E", "iterations", "wall s", "max step / 0.005", "max (turn - kappa*step)", "inside domain"],
-        [
+    rows = []
+    results = {}
+    for label, opts in (("default (3 levels, 400 it)", {}), ("quality (3 levels, 1000 it)", {"max_iterations": 1000})):
+        doc["options"] = opts
+        spec = ProblemSpec.model_validate(doc)
+        t0 = time.perf_counter()
+        r = plan(spec)
+        wall = time.perf_counter() - t0
+        results[label] = r
+        steps = np.concatenate([np.linalg.norm(np.diff(t.positions, axis=0), axis=1) for t in r.trajectories])
+        curv = max(max_curvature_violation(t.positions, 10.0, 0.005) for t in r.trajectories)
+        pos = np.concatenate(r.positions())
+        rows.append(
             [
+                f"ergosar {label}",
                 f"{r.ergodic_metric:.4e}",
                 r.iterations,
                 f"{wall:.2f}",
@@ -128,8 +133,9 @@ def bench_motion_b() -> None:
                 f"{curv:.2e}",
                 bool(pos.min() >= 0 and pos.max() <= 1),
             ]
-        ],
-    )
+        )
+    table(["config", "E", "iterations", "wall s", "max step / 0.005", "max (turn - kappa*step)", "inside domain"], rows)
+    r = results["default (3 levels, 400 it)"]
     emit(
         f"Target E <= 1.45e-3 with exact bounds: {'met' if r.ergodic_metric <= 1.45e-3 else 'MISSED'}; "
         "reference: JAX sketch 1.40e-3 in 15 s, PlanetaryRobotics 2.45e-3 in 45 s"
@@ -145,6 +151,10 @@ def bench_starts(exhaustive: bool) -> None:
     r = plan(spec)
     wall = time.perf_counter() - t0
     chosen = sorted(t.start_ref["index"] for t in r.trajectories)
+    t0 = time.perf_counter()
+    rq = plan(ProblemSpec.model_validate(ref_doc(method="multi_optimized", options={"max_iterations": 1000})))
+    wall_q = time.perf_counter() - t0
+    chosen_q = sorted(t.start_ref["index"] for t in rq.trajectories)
     rows = [
         [
             "ergosar multi_optimized",
@@ -154,6 +164,15 @@ def bench_starts(exhaustive: bool) -> None:
             "c" + ",c".join(map(str, chosen)),
         ]
     ]
+    rows.append(
+        [
+            "ergosar multi_optimized, max_iterations 1000",
+            f"{rq.ergodic_metric:.4e}",
+            f"{wall_q:.1f}",
+            rq.screened,
+            "c" + ",c".join(map(str, chosen_q)),
+        ]
+    )
     rows.append(["reference: exhaustive over 70 multisets (doc)", "9.1500e-05", "253", 70, "c0,c1,c4,c4"])
     rows.append(["reference: relaxed penalty then snap (doc)", "1.8700e-04", "21.6", "-", "-"])
     best_ex = None
@@ -178,7 +197,10 @@ def bench_starts(exhaustive: bool) -> None:
         )
     table(["method", "E", "wall s", "assignments screened", "starts"], rows)
     gap_doc = r.ergodic_metric / 9.15e-5 - 1
-    msg = f"Gap to the doc's exhaustive optimum 9.15e-5: {100 * gap_doc:+.1f}%"
+    msg = (
+        f"Gap to the doc's exhaustive optimum 9.15e-5: {100 * gap_doc:+.1f}% (default), "
+        f"{100 * (rq.ergodic_metric / 9.15e-5 - 1):+.1f}% (max_iterations 1000)"
+    )
     if best_ex is not None:
         msg += f"; to our own exhaustive enumeration: {100 * (r.ergodic_metric / best_ex[0] - 1):+.1f}%"
     target = "met" if (r.ergodic_metric <= 1.2e-4 and wall <= 20) else "MISSED"

@@ -1,8 +1,9 @@
 """``ergosar prepare`` and ``ergosar plan-site``: from site files to a planning problem and a georeferenced plan.
 
-``prepare`` writes ``DIR/information_map.tif``, ``DIR/candidates.geojson`` and ``DIR/problem.json``;
-``plan-site`` does the same, runs the planner and writes ``DIR/trajectories.geojson``,
-``DIR/starts.geojson`` and ``DIR/plan.json``.
+``prepare`` writes ``DIR/information_map.tif``, ``DIR/candidates.geojson``, ``DIR/problem.json`` (and
+``DIR/report.json``); ``plan-site`` does the same, runs the planner and writes ``DIR/trajectories.geojson``,
+``DIR/starts.geojson``, ``DIR/plan.json`` and, unless ``--export none``, ``DIR/qgc/robot-<i>-<type>.plan``,
+``DIR/plan.kml``, ``DIR/plan.gpx`` and ``DIR/plan.gpkg``.
 
 A team file (JSON, or YAML for ``.yaml`` / ``.yml``) is either a list of team entries (``name``, ``count``,
 ``motion``, optional ``sensor``) or an object with ``team`` and optionally ``method``, ``horizon_steps``,
@@ -53,6 +54,13 @@ def register(sub: Any) -> None:
     q = sub.add_parser("plan-site", help="prepare, plan and georeference the trajectories (GeoJSON)")
     _common(q)
     q.add_argument("--team", type=Path, required=True, help="team file, JSON or YAML")
+    q.add_argument(
+        "--export",
+        default="qgc,kml,gpx,gpkg",
+        help="extra formats besides GeoJSON, comma-separated: qgc (one .plan per vehicle), kml, gpx, gpkg; "
+        "'none' for GeoJSON only",
+    )
+    q.add_argument("--altitude-m", type=float, default=30.0, help="flight altitude of aerial robots (QGC / KML)")
     q.set_defaults(func=run_plan_site)
 
 
@@ -148,6 +156,22 @@ def run_prepare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _exports(out: Path, wanted: set[str], scene: Any, spec: Any, result: Any, altitude_m: float) -> None:
+    from geo import export
+    from geo.io import write_geopackage, write_json_file, write_text_file
+
+    if "qgc" in wanted:
+        (out / "qgc").mkdir(exist_ok=True)
+        for name, doc in export.qgc_plans(scene, spec, result, altitude_m=altitude_m).items():
+            write_json_file(out / "qgc" / name, doc, indent=1)
+    if "kml" in wanted:
+        write_text_file(out / "plan.kml", export.to_kml(scene, spec, result))
+    if "gpx" in wanted:
+        write_text_file(out / "plan.gpx", export.to_gpx(scene, spec, result))
+    if "gpkg" in wanted:
+        write_geopackage(out / "plan.gpkg", export.geopackage_layers(scene, spec, result))
+
+
 def run_plan_site(args: argparse.Namespace) -> int:
     """Run ``ergosar plan-site``; 0 on success, 1 when the planner did not succeed, 2 on bad input."""
     import geo
@@ -170,6 +194,11 @@ def run_plan_site(args: argparse.Namespace) -> int:
     geoj = geo.plan_to_geojson(scene, spec, result)
     write_json_file(out / "trajectories.geojson", geoj["trajectories"])
     write_json_file(out / "starts.geojson", geoj["starts"])
+    wanted = {f.strip() for f in str(args.export).split(",") if f.strip() and f.strip() != "none"}
+    unknown = wanted - {"qgc", "kml", "gpx", "gpkg"}
+    if unknown:
+        return _fail("plan-site", f"unknown --export format(s) {sorted(unknown)}; use qgc, kml, gpx, gpkg")
+    _exports(out, wanted, scene, spec, result, args.altitude_m)
     print(
         f"ergosar plan-site: {result.status}, ergodic metric {result.ergodic_metric:.4e} -> "
         f"{out / 'trajectories.geojson'}",

@@ -115,3 +115,5 @@ def test_plan_site_yaml_team_writes_geojson(tmp_path: Path) -> None:
     assert f["properties"]["start_zone"] == "west-street" or f["properties"]["start_zone"] == "south-street"
     assert f["properties"]["robot_type"] == "uav"
     assert json.loads((out / "starts.geojson").read_text())["features"][0]["geometry"]["type"] == "Point"
+    assert (out / "qgc" / "robot-0-uav.plan").is_file() and (out / "plan.gpkg").is_file()
+    assert (out / "plan.kml").read_text().startswith("<?xml") and "<rte>" in (out / "plan.gpx").read_text()

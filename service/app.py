@@ -13,7 +13,7 @@ from fastapi.routing import APIRoute
 from service.api import core, jobs, processes, rasters
 from service.artifacts import ArtifactStore
 from service.dispatch import make_dispatcher
-from service.errors import add_exception_handlers
+from service.errors import BodyLimitMiddleware, add_exception_handlers
 from service.openapi import install as install_openapi
 from service.settings import Settings, get_settings
 from service.store import JobStore
@@ -82,5 +82,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(rasters.router)
     app.include_router(processes.router)
     app.include_router(jobs.router)
+    app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_request_bytes, exempt=("/rasters",))
     install_openapi(app)
     return app

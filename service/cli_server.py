@@ -6,6 +6,7 @@ import argparse
 import logging
 import os
 import socket
+import sys
 from typing import Any
 
 
@@ -43,7 +44,7 @@ def _worker(args: argparse.Namespace) -> int:
 
     settings = get_settings()
     if not settings.broker_url:
-        print("ergosar worker needs ERGOSAR_BROKER_URL (e.g. redis://127.0.0.1:6379/0)")
+        print("ergosar worker needs ERGOSAR_BROKER_URL (e.g. redis://127.0.0.1:6379/0)", file=sys.stderr)
         return 2
     limit_blas_threads()
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")

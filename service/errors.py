@@ -227,6 +227,45 @@ class ProblemMiddleware:
             await problem_response(problem, scope.get("path"))(scope, receive, send)
 
 
+class BodyLimitMiddleware:
+    """ASGI middleware answering 413 (a problem document) for request bodies over ``max_bytes``.
+
+    Paths starting with one of ``exempt`` (the raster upload, which streams to disk under its own limit)
+    are not limited here. A declared ``Content-Length`` is refused before anything is read; a chunked body
+    is counted as it arrives.
+    """
+
+    def __init__(self, app: ASGIApp, max_bytes: int, exempt: tuple[str, ...] = ()) -> None:
+        self.app = app
+        self.max_bytes = max_bytes
+        self.exempt = exempt
+
+    def _too_large(self) -> Problem:
+        return Problem(413, PAYLOAD_TOO_LARGE, "Payload too large", f"the request body exceeds {self.max_bytes} bytes")
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        """Check the declared length, then count the body while the app reads it."""
+        if scope["type"] != "http" or str(scope.get("path", "")).startswith(self.exempt):
+            await self.app(scope, receive, send)
+            return
+        for name, value in scope.get("headers", []):
+            if name == b"content-length" and value.isdigit() and int(value) > self.max_bytes:
+                await problem_response(self._too_large(), scope.get("path"))(scope, receive, send)
+                return
+        seen = 0
+
+        async def _receive() -> Message:
+            nonlocal seen
+            message = await receive()
+            if message["type"] == "http.request":
+                seen += len(message.get("body", b""))
+                if seen > self.max_bytes:
+                    raise ServiceError(413, PAYLOAD_TOO_LARGE, "Payload too large", self._too_large().detail)
+            return message
+
+        await self.app(scope, _receive, send)
+
+
 async def _handle(request: Request, exc: Exception) -> JSONResponse:
     problem = problem_for_exception(exc)
     _log(problem, exc, request.url.path)

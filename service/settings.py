@@ -38,6 +38,9 @@ class Settings(BaseSettings):
         default=10, ge=0, le=19, description="niceness of job processes: the API stays responsive under load"
     )
     max_upload_bytes: int = Field(default=2 * 1024**3, ge=1, description="largest accepted raster upload")
+    max_request_bytes: int = Field(
+        default=64 * 1024**2, ge=1024, description="largest JSON request body (inline damage included)"
+    )
     raster_max_pixels: int = Field(
         default=4_000_000_000, ge=1, description="width x height x bands budget of an uploaded raster"
     )

@@ -21,7 +21,12 @@ OGC_EXC = "http://www.opengis.net/def/exceptions/ogcapi-processes-1/1.0/"
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
     wd = tmp_path_factory.mktemp("api")
     env = base_env(
-        {"ERGOSAR_DATA_DIR": str(wd / "data"), "ERGOSAR_WORKERS": "1", "ERGOSAR_MAX_UPLOAD_BYTES": str(2 * 1024 * 1024)}
+        {
+            "ERGOSAR_DATA_DIR": str(wd / "data"),
+            "ERGOSAR_WORKERS": "1",
+            "ERGOSAR_MAX_UPLOAD_BYTES": str(2 * 1024 * 1024),
+            "ERGOSAR_MAX_REQUEST_BYTES": "1000000",
+        }
     )
     srv = Server(env, wd).start()
     yield srv
@@ -128,6 +133,11 @@ def test_invalid_inputs_are_422_naming_the_field(
     body = _problem(_execute(client, "plan-search", inputs), 422)
     assert any(e["field"].startswith(field) for e in body["errors"]), body
     assert client.get("/jobs", params={"limit": 1}).json()["numberMatched"] == before, "no job was stored"
+
+
+def test_oversized_json_body_is_413(client: httpx.Client) -> None:
+    r = _execute(client, "sleep", {"seconds": 0, "padding": "x" * 1_200_000})
+    assert _problem(r, 413)["type"].endswith("payload-too-large")
 
 
 def test_malformed_body_is_a_problem(client: httpx.Client) -> None:

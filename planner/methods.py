@@ -361,7 +361,16 @@ def _random_seats(problem: Problem, rng: np.random.Generator, single: bool) -> l
             seats.append(_Seat(robot, ti, pl.draw(rng), None, {"kind": pl.kind, "index": pl.index}))
         return seats
     union = [(ti, pl) for ti, t in enumerate(problem.types) for pl in t.places]
-    ti0, pl0 = union[int(rng.integers(len(union)))]
+    # prefer a candidate point every type may use; otherwise any place, the other types taking their
+    # nearest allowed point
+    tol = 1e-9 * max(problem.basis.width, problem.basis.height)
+    common = [
+        (ti, pl)
+        for ti, pl in union
+        if pl.point is not None and all(any(q.contains(pl.point, tol) for q in t.places) for t in problem.types)
+    ]
+    pool = common or union
+    ti0, pl0 = pool[int(rng.integers(len(pool)))]
     point = pl0.draw(rng)
     for robot, ti in enumerate(problem.robot_type):
         if ti == ti0:

@@ -220,3 +220,29 @@ def test_non_finite_objective_is_never_success(small: dict[str, Any], monkeypatc
     assert not result.success
     assert result.status == "failed"
     assert "non-finite" in result.message
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_single_random_prefers_a_point_every_type_may_use(seed: int) -> None:
+    doc = hetero_problem(method="single_random", seed=seed)
+    doc["team"][1]["start_candidates"] = [[0.95, 0.95]]
+    result = plan(_spec(doc))
+    assert result.success
+    np.testing.assert_allclose(result.starts, [[0.95, 0.95]] * 3)
+    assert result.trajectories[1].start_ref == {"kind": "candidate", "index": 0}
+
+
+def test_single_random_without_a_common_point_uses_the_nearest_allowed_point(hetero: dict[str, Any]) -> None:
+    spec = _spec(hetero, method="single_random", seed=5)
+    result = plan(spec)
+    _assert_valid(spec, result)
+    uav, ugv1, ugv2 = result.starts
+    np.testing.assert_allclose(ugv1, ugv2)
+    # one of the two types drew the point; the other took its nearest allowed point
+    from planner.geometry import nearest_point_in
+
+    region = np.array(hetero["team"][1]["start_regions"][0])
+    cands = np.array(hetero["team"][0]["start_candidates"])
+    ugv_took_nearest = np.allclose(ugv1, nearest_point_in(region, uav), atol=1e-12)
+    uav_took_nearest = np.allclose(uav, cands[np.argmin(np.linalg.norm(cands - ugv1, axis=1))], atol=1e-12)
+    assert ugv_took_nearest or uav_took_nearest

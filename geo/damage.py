@@ -245,6 +245,20 @@ def _parse_crasar(
     return out, drops
 
 
+def _fast_polygon(g: Mapping[str, Any]) -> Any:
+    """A hole-free GeoJSON Polygon built straight from its coordinate array (``None``: use ``shape``)."""
+    coords = g.get("coordinates")
+    if g.get("type") != "Polygon" or not isinstance(coords, list) or len(coords) != 1:
+        return None
+    try:
+        ring = np.asarray(coords[0], dtype=np.float64)
+    except (ValueError, TypeError):
+        return None
+    if ring.ndim != 2 or ring.shape[0] < 4 or ring.shape[1] not in (2, 3) or not np.isfinite(ring).all():
+        return None
+    return shapely.polygons(ring[:, :2])
+
+
 def _parse_geojson(
     obj: Mapping[str, Any], crs: str, label_property: str | None
 ) -> tuple[list[tuple[Any, str, object]], Counter[str]]:
@@ -261,11 +275,13 @@ def _parse_geojson(
         if g.get("type") not in ("Polygon", "MultiPolygon"):
             drops["dropped_non_polygon"] += 1
             continue
-        try:
-            geom = _shape(g)
-        except (ValueError, TypeError, AttributeError, IndexError, shapely.errors.GEOSException):
-            drops["dropped_malformed"] += 1
-            continue
+        geom = _fast_polygon(g)
+        if geom is None:
+            try:
+                geom = _shape(g)
+            except (ValueError, TypeError, AttributeError, IndexError, shapely.errors.GEOSException):
+                drops["dropped_malformed"] += 1
+                continue
         props = f.get("properties") or {}
         label: object = None
         if label_property is not None:
@@ -435,7 +451,7 @@ def _reproject_geoms(geoms: GeometryArray, src: str, dst: str) -> GeometryArray:
 
 def _clip_halfplane(
     pts: npt.NDArray[np.float64], dist: npt.NDArray[np.float64]
-) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.bool_]]:
     """One Sutherland-Hodgman step for a batch of rings.
 
     ``pts`` is ``(N, K, 2)``, each ring padded by repeating its first vertex; ``dist`` is ``(N, K)``, the
@@ -446,21 +462,23 @@ def _clip_halfplane(
     dprev = np.roll(dist, 1, axis=1)
     inside, inside_prev = dist >= 0, dprev >= 0
     cross = inside != inside_prev
-    with np.errstate(invalid="ignore", divide="ignore"):
-        tpar = np.where(cross, dprev / np.where(cross, dprev - dist, 1.0), 0.0)
+    tpar = np.zeros_like(dist)
+    np.divide(dprev, dprev - dist, out=tpar, where=cross)
     inter = prev + (pts - prev) * tpar[..., None]
     n, k = dist.shape
     out = np.empty((n, 2 * k, 2))
     out[:, 0::2], out[:, 1::2] = inter, pts
     valid = np.empty((n, 2 * k), dtype=bool)
     valid[:, 0::2], valid[:, 1::2] = cross, inside
-    order = np.argsort(~valid, axis=1, kind="stable")
-    out = np.take_along_axis(out, order[..., None], axis=1)
-    valid = np.take_along_axis(valid, order, axis=1)
-    width = max(1, int(valid.sum(axis=1).max()))
-    out, valid = out[:, :width], valid[:, :width]
-    out = np.where(valid[..., None], out, out[:, :1])  # pad with the first kept vertex (zero-area edges)
-    return out, valid
+    count = valid.sum(axis=1)
+    width = max(1, int(count.max()))
+    pos = np.cumsum(valid, axis=1) - 1
+    rows_i, cols_i = np.nonzero(valid)
+    packed = np.zeros((n, width, 2))
+    packed[rows_i, pos[rows_i, cols_i]] = out[rows_i, cols_i]
+    kept = np.arange(width)[None, :] < count[:, None]
+    packed = np.where(kept[..., None], packed, packed[:, :1])  # pad with the first kept vertex
+    return packed, kept
 
 
 def _exact_areas(
@@ -498,8 +516,20 @@ def _exact_areas(
         valid = np.ones(pts.shape[:2], dtype=bool)
         for axis, edge, direction in ((0, cx, 1.0), (0, cx + 1.0, -1.0), (1, cy, 1.0), (1, cy + 1.0, -1.0)):
             dist = direction * (pts[..., axis] - edge[:, None])
-            dist = np.where(valid, dist, dist[:, :1])
-            pts, valid = _clip_halfplane(pts, dist)
+            inside = dist >= 0
+            cut = ~inside.all(axis=1) & valid.any(axis=1)  # only rings that cross this line need clipping
+            if cut.any():
+                cpts, cvalid = _clip_halfplane(pts[cut], dist[cut])
+                width = max(pts.shape[1], cpts.shape[1])
+                if width > pts.shape[1]:
+                    extra = width - pts.shape[1]
+                    pts = np.concatenate([pts, np.repeat(pts[:, :1], extra, axis=1)], axis=1)
+                    valid = np.concatenate([valid, np.zeros((len(valid), extra), dtype=bool)], axis=1)
+                if cpts.shape[1] < width:
+                    extra = width - cpts.shape[1]
+                    cpts = np.concatenate([cpts, np.repeat(cpts[:, :1], extra, axis=1)], axis=1)
+                    cvalid = np.concatenate([cvalid, np.zeros((len(cvalid), extra), dtype=bool)], axis=1)
+                pts[cut], valid[cut] = cpts, cvalid
         x, y = pts[..., 0], pts[..., 1]
         area = 0.5 * np.abs(np.sum(x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y, axis=1))
         area = np.where(valid.any(axis=1), area, 0.0)

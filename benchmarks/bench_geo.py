@@ -153,6 +153,8 @@ def worker(args: argparse.Namespace) -> int:
     """Run one ``ergosar prepare`` in this process and print its time and peak RSS as JSON."""
     sys.path.insert(0, str(ROOT))
     t_import = time.perf_counter()
+    import geo  # noqa: F401  (imports are timed apart: "process s" includes them)
+    import planner  # noqa: F401
     from service.cli import main
 
     t0 = time.perf_counter()

@@ -301,7 +301,8 @@ def _decimated_mask(
     """Valid pixels at ``(rows, cols)`` from one dataset-level decimated read (each tile decoded once).
 
     Alpha band > 0, else any band not equal to its nodata value; a GDAL mask band (internal / ``.msk``)
-    is read through ``dataset_mask``. Pixels painted ``fill_value`` in every colour band are invalid too.
+    is read through ``dataset_mask``. Pixels painted ``fill_value`` in every colour band and connected to
+    the raster's border (a painted collar, not a white roof inside the imagery) are invalid too.
     """
     interp = [ci.name for ci in ds.colorinterp]
     alpha = [i for i, name in enumerate(interp) if name == "alpha"]
@@ -323,8 +324,13 @@ def _decimated_mask(
     else:
         valid = ds.dataset_mask(out_shape=(rows, cols)) > 0
     if fill_value is not None:
+        from scipy import ndimage
+
         col = px[colour].astype(np.float64)
-        valid &= ~np.all(np.abs(col - float(fill_value)) <= float(fill_tolerance), axis=0)
+        fill = np.all(np.abs(col - float(fill_value)) <= float(fill_tolerance), axis=0)
+        labels, _ = ndimage.label(fill)
+        edge = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
+        valid &= ~np.isin(labels, edge[edge > 0])  # only the collar connected to the border
     return np.asarray(valid, dtype=bool)
 
 
@@ -349,8 +355,9 @@ def read_valid_mask(
         Budgets on the raster's pixel count and on the bytes of the decimated read.
     fill_value, fill_tolerance
         Also treat as "no imagery" the pixels whose every colour (non-alpha) band is within
-        ``fill_tolerance`` of ``fill_value``: for mosaics painted white or black outside the footprint
-        with an opaque alpha (the WebODM sample needs ``255``, tolerance ``5``).
+        ``fill_tolerance`` of ``fill_value`` and that connect to the raster's border: for mosaics painted
+        white or black outside the footprint with an opaque alpha (the WebODM sample needs ``255``,
+        tolerance ``5``).
 
     Returns
     -------

@@ -74,8 +74,8 @@ class SceneOptions(BaseModel):
     max_pixels, max_read_bytes
         Budgets on the mosaic's pixel count and on one decimated read (see :mod:`geo.io`).
     fill_value, fill_tolerance
-        Treat pixels whose every colour band is within ``fill_tolerance`` of ``fill_value`` as no imagery
-        (mosaics painted white / black outside the footprint; default off).
+        Treat pixels whose every colour band is within ``fill_tolerance`` of ``fill_value``, connected to the
+        mosaic's border, as no imagery (mosaics painted white / black outside the footprint; default off).
     footprint_supersample
         The footprint mask is read at this many times the planning resolution (default 4).
     samples_per_region

@@ -143,6 +143,7 @@ def test_fill_value_marks_painted_background(make_tif: MakeTif) -> None:
     a = np.full((3, 8, 8), 100, dtype=np.uint8)
     a[:, :2, :] = 255
     a[0, 0, 0] = 250  # within the tolerance
+    a[:, 5, 5] = 255  # a white roof inside the imagery stays valid: it does not touch the border
     p = make_tif(a)
     _, mask, _ = read_valid_mask(p, out_shape=(8, 8), fill_value=255, fill_tolerance=5)
     assert mask is not None

@@ -1,4 +1,5 @@
-"""Exporters for field teams: QGroundControl ``.plan`` (one per vehicle), KML 2.2, GPX 1.1, GeoPackage layers.
+"""Exporters for field teams: QGroundControl ``.plan`` / ``QGC WPL 110`` (one per vehicle), KML 2.2, GPX 1.1,
+GeoPackage layers.
 
 All of them start from the georeferenced plan of :func:`geo.plan_to_geojson` (lon/lat WGS84), so they
 agree with the GeoJSON to the 7th decimal. The builders here are pure (they return dicts / strings /
@@ -154,6 +155,25 @@ def qgc_plans(
             "rallyPoints": {"points": [], "version": 2},
         }
     return plans
+
+
+def qgc_wpl(plan: dict[str, Any]) -> str:
+    """A QGroundControl ``.plan`` document (from :func:`qgc_plans`) as ``QGC WPL 110`` text waypoints.
+
+    Line 0 is the home position; each item becomes ``index, current, frame, command, p1, p2, p3, p4, lat,
+    lon, alt, autocontinue`` separated by tabs (the format pymavlink's ``MAVWPLoader`` reads).
+    """
+    m = plan["mission"]
+    lat0, lon0, alt0 = m["plannedHomePosition"]
+    lines = ["QGC WPL 110", f"0\t1\t0\t{QGC_WAYPOINT}\t0\t0\t0\t0\t{lat0}\t{lon0}\t{alt0}\t1"]
+    for i, it in enumerate(m["items"], start=1):
+        p1, p2, p3, p4, lat, lon, alt = it["params"]
+        p4 = 0 if p4 is None else p4
+        lines.append(
+            f"{i}\t0\t{it['frame']}\t{it['command']}\t{p1}\t{p2}\t{p3}\t{p4}\t{lat}\t{lon}\t{alt}\t"
+            f"{1 if it['autoContinue'] else 0}"
+        )
+    return "\n".join(lines) + "\n"
 
 
 def _fmt(v: float) -> str:

@@ -164,6 +164,7 @@ def _exports(out: Path, wanted: set[str], scene: Any, spec: Any, result: Any, al
         (out / "qgc").mkdir(exist_ok=True)
         for name, doc in export.qgc_plans(scene, spec, result, altitude_m=altitude_m).items():
             write_json_file(out / "qgc" / name, doc, indent=1)
+            write_text_file(out / "qgc" / (name.removesuffix(".plan") + ".waypoints"), export.qgc_wpl(doc))
     if "kml" in wanted:
         write_text_file(out / "plan.kml", export.to_kml(scene, spec, result))
     if "gpx" in wanted:

@@ -14,7 +14,7 @@ import pytest
 from pyogrio.raw import read
 
 import geo
-from geo.export import geopackage_layers, qgc_plans, to_gpx, to_kml, waypoints
+from geo.export import geopackage_layers, qgc_plans, qgc_wpl, to_gpx, to_kml, waypoints
 from geo.io import write_geopackage, write_text_file
 
 from .conftest import EXAMPLES, REAL, requires_shared
@@ -137,3 +137,16 @@ def test_geopackage_layers_in_utm(plan: tuple[geo.Scene, Any, _Result], tmp_path
 
     line = shapely.from_wkb(geom[0])
     np.testing.assert_allclose(np.asarray(line.coords)[0], scene.georef.domain_to_crs(res.trajectories[0].positions[0]))
+
+
+def test_qgc_wpl_text(plan: tuple[geo.Scene, Any, _Result]) -> None:
+    scene, spec, res = plan
+    doc = qgc_plans(scene, spec, res)["robot-0-uav.plan"]
+    lines = qgc_wpl(doc).splitlines()
+    assert lines[0] == "QGC WPL 110"
+    rows = [ln.split("\t") for ln in lines[1:]]
+    assert all(len(r) == 12 for r in rows) and [int(r[0]) for r in rows] == list(range(len(rows)))
+    items = doc["mission"]["items"]
+    assert len(rows) == len(items) + 1
+    assert int(rows[1][3]) == 22 and int(rows[-1][3]) == 21
+    assert float(rows[2][8]) == items[1]["params"][4] and float(rows[2][9]) == items[1]["params"][5]

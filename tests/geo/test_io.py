@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import rasterio
 from affine import Affine
 
 import geo
@@ -155,3 +156,21 @@ def test_real_webodm_header() -> None:
     info = geo.inspect_raster(REAL / "webodm" / "orthophoto.tif")
     assert info.crs == "EPSG:32615" and info.has_alpha and info.bands == 4
     assert info.resolution_m == pytest.approx((0.5, 0.5), abs=1e-3)
+
+
+def test_corrupt_tile_data_refused_when_the_footprint_is_read(make_tif: MakeTif, tmp_path: Path) -> None:
+    rng = np.random.default_rng(1)
+    a = rng.integers(1, 255, (1, 512, 512), dtype=np.uint8)
+    p = make_tif(a, nodata=0, tiled=True, blockxsize=256, blockysize=256, compress="deflate")
+    data = bytearray(p.read_bytes())
+    with rasterio.open(p) as ds:
+        off = int(ds.get_tag_item("BLOCK_OFFSET_1_1", "TIFF", bidx=1))
+        size = int(ds.get_tag_item("BLOCK_SIZE_1_1", "TIFF", bidx=1))
+    data[off + 10 : off + size - 10] = b"\xff" * (size - 20)  # garbage inside one tile, offsets intact
+    bad = tmp_path / "bad.tif"
+    bad.write_bytes(bytes(data))
+    geo.inspect_raster(bad)  # the header is fine
+    with pytest.raises(RasterError, match="corrupt"):
+        read_valid_mask(bad, out_shape=(512, 512))
+    with pytest.raises(RasterError, match="corrupt"):
+        geo.build_scene(bad)

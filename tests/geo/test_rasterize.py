@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 import shapely
 from affine import Affine
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from geo.damage import rasterize_damage
 
@@ -81,3 +83,24 @@ def test_exact_areas_match_shapely_on_concave_polygons_with_holes() -> None:
             cell = shapely.box(c * 0.5, 10 - (r + 1) * 0.5, (c + 1) * 0.5, 10 - r * 0.5)
             want[r, c] = sum(shapely.intersection(p, cell).area for p in polys) / 0.25
     np.testing.assert_allclose(got, want, atol=1e-9)
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(
+    st.floats(-3, 12),
+    st.floats(-3, 12),
+    st.floats(0.05, 6),
+    st.floats(0.05, 6),
+    st.floats(0, 180),
+    st.sampled_from([0.5, 1.0, 2.5]),
+)
+def test_mass_is_the_area_inside_the_raster(x: float, y: float, w: float, h: float, angle: float, cell: float) -> None:
+    from shapely import affinity
+
+    poly = affinity.rotate(shapely.box(x, y, x + w, y + h), angle)
+    t = Affine(cell, 0.0, 0.0, 0.0, -cell, 10.0)
+    n = int(round(10 / cell))
+    out = rasterize_damage([poly], transform=t, out_shape=(n, n))
+    inside = poly.intersection(shapely.box(0, 0, 10, 10)).area
+    assert out.sum() * cell * cell == pytest.approx(inside, rel=1e-9, abs=1e-9)
+    assert out.min() >= -1e-12 and out.max() <= 1 + 1e-12

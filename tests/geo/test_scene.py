@@ -250,3 +250,30 @@ def test_options_validation() -> None:
         geo.SceneOptions(damage_weights={"terrible": 1.0})
     with pytest.raises(ValueError):
         geo.SceneOptions(grid=1)
+
+
+def test_geographic_mosaic_crasar_pixels_agree_with_the_lonlat_rings(make_tif: MakeTif) -> None:
+    from affine import Affine
+
+    t = Affine(0.001, 0, -93.005, 0, -0.001, 0.005)
+    p = make_tif(np.zeros((1, 10, 10), dtype=np.uint8), crs="EPSG:4326", transform=t)
+    px = [(2, 1), (5, 1), (5, 3), (2, 3)]
+    ll = [t @ q for q in px]
+    item = {
+        "label": "destroyed",
+        "pixels": [{"x": x, "y": y} for x, y in px],
+        "EPSG:4326": [{"lat": b, "lon": a} for a, b in ll],
+    }
+    by_pixels = geo.build_scene(p, damage=[item], options=geo.SceneOptions(grid=50))
+    by_lonlat = geo.build_scene(p, damage=[item], options=geo.SceneOptions(grid=50, prefer_pixels=False))
+    np.testing.assert_allclose(by_pixels.information_map, by_lonlat.information_map, atol=1e-12)
+    # 3 x 2 pixels of 0.001 deg (about 334 m x 221 m), west and north of the centre; the grid stays at the
+    # mosaic's 10 x 10 pixels (never finer)
+    m = by_pixels.information_map
+    hot = m > 10 * m.min()
+    rows, cols = np.nonzero(hot)
+    dx, dy = by_pixels.georef.cell_size_m
+    assert (cols.max() - cols.min() + 1) * dx == pytest.approx(334, abs=2 * dx)
+    assert (rows.max() - rows.min() + 1) * dy == pytest.approx(221, abs=2 * dy)
+    ny, nx = m.shape
+    assert cols.mean() < nx / 2 < rows.mean()  # row 0 is south: pixel rows 1-3 from the top are north

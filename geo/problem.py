@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from geo.errors import InvalidGeometryError
 from geo.scene import Scene
-from planner.spec import ProblemSpec
+
+if TYPE_CHECKING:  # imported when called: ``import geo`` does not load the planner
+    from planner.spec import ProblemSpec
 
 
 def grid_to_lists(grid: np.ndarray, decimals: int = 12) -> list[list[float]]:
@@ -105,4 +107,6 @@ def scene_to_problem(
         doc["starts"] = [[float(x), float(y)] for x, y in starts]
     if options is not None:
         doc["options"] = dict(options)
+    from planner.spec import ProblemSpec
+
     return ProblemSpec.model_validate(doc)

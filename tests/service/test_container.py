@@ -77,6 +77,58 @@ def container(image: str, tmp_path: Path) -> Iterator[str]:
         (tmp_path / "container.log").write_text(logs)
 
 
+def _run(image: str, name: str, env: dict[str, str], volume: Path, *command: str) -> None:
+    flags = [f"--env={k}={v}" for k, v in env.items()]
+    _podman(
+        "run", *RUN_FLAGS, "--ulimit", "nproc=4096:4096", "-d", "--rm", "--name", name, *flags,
+        "-v", f"{volume}:/data", image, *command,
+    )  # fmt: skip
+
+
+def test_image_in_distributed_mode(image: str, tmp_path: Path, pg_database: str, redis_url: str) -> None:
+    """The API and two workers from the same image, on PostgreSQL and Redis, sharing a data volume."""
+    import uuid
+
+    volume = tmp_path / "shared-data"
+    volume.mkdir()
+    volume.chmod(0o777)
+    port = free_port()
+    tag = uuid.uuid4().hex[:8]
+    env = {
+        "ERGOSAR_DATABASE_URL": pg_database,
+        "ERGOSAR_DATABASE_SCHEMA": f"img_{tag}",
+        "ERGOSAR_BROKER_URL": redis_url,
+        "ERGOSAR_CELERY_QUEUE": f"ergosar-img-{tag}",
+    }
+    names = [f"ergosar-api-{tag}", f"ergosar-w0-{tag}", f"ergosar-w1-{tag}"]
+    try:
+        _run(image, names[0], env, volume, "ergosar", "serve", "--host", "127.0.0.1", "--port", str(port))
+        for name in names[1:]:
+            _run(image, name, env, volume, "ergosar", "worker", "--concurrency", "1")
+        url = f"http://127.0.0.1:{port}"
+
+        def _up() -> bool:
+            try:
+                r = httpx.get(url + "/health", timeout=2)
+                return r.status_code == 200 and r.json()["mode"] == "distributed"
+            except httpx.HTTPError:
+                return False
+
+        wait_until(_up, 90, "the API container", interval=0.5)
+        with httpx.Client(base_url=url, timeout=60) as c:
+            raster = upload(c, ORTHOPHOTO)
+            inputs = scene_inputs(raster["bounds_wgs84"], f"/rasters/{raster['id']}")
+            jobs = [c.post("/processes/plan-search/execution", json={"inputs": inputs}).json() for _ in range(2)]
+            for job in jobs:
+                done = wait_status(c, job["jobID"], TERMINAL, 180)
+                assert done["status"] == "successful", done
+    finally:
+        for name in names:
+            logs = _podman("logs", name, check=False).stdout
+            (tmp_path / f"{name}.log").write_text(logs)
+            _podman("stop", "-t", "10", name, check=False, timeout=60)
+
+
 def test_image_serves_and_plans(container: str) -> None:
     with httpx.Client(base_url=container, timeout=60) as c:
         raster = upload(c, ORTHOPHOTO)

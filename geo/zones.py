@@ -179,12 +179,18 @@ def simple_parts(geom: Any) -> list[Any]:
     return out
 
 
+MIN_REGION_AREA_M2 = 0.01
+"""Start regions smaller than this (square metres) are dropped as clipping slivers."""
+
+
 def _ring(poly: Any, width: float, height: float, decimals: int = 6) -> list[list[float]]:
+    """Exterior of ``poly`` as ``[[x, y], ...]`` (not closed), rounded, clipped to the domain, no repeats."""
     xy = np.asarray(poly.exterior.coords)[:-1]
     xy = np.round(xy, decimals)
     xy[:, 0] = np.clip(xy[:, 0], 0.0, width)
     xy[:, 1] = np.clip(xy[:, 1], 0.0, height)
-    return [[float(a), float(b)] for a, b in xy]
+    keep = np.any(xy != np.roll(xy, 1, axis=0), axis=1)
+    return [[float(a), float(b)] for a, b in xy[keep]]
 
 
 def sample_region(poly: Any, n: int, rng_seed: int = 0) -> npt.NDArray[np.float64]:
@@ -273,7 +279,11 @@ def build_candidates(
             if not z.allows(name):
                 continue
             for p in polys:
-                tc.regions.append(_ring(p, width, height))
+                ring = _ring(p, width, height)
+                rp = shapely.Polygon(ring) if len(ring) >= 3 else shapely.Polygon()
+                if rp.is_empty or not rp.is_valid or rp.area < MIN_REGION_AREA_M2:
+                    continue  # a sliver left by clipping, or one that rounding made invalid
+                tc.regions.append(ring)
                 tc.region_zones.append(z.name)
                 s = sample_region(p, samples_per_region)
                 samples.append(s)

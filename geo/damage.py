@@ -245,6 +245,23 @@ def _parse_crasar(
     return out, drops
 
 
+_SHAPE_ERRORS = (ValueError, TypeError, AttributeError, IndexError, KeyError, shapely.errors.GEOSException)
+"""What ``shapely.geometry.shape`` raises on malformed GeoJSON coordinates."""
+
+
+def safe_shape(g: Mapping[str, Any]) -> Any:
+    """``shapely.geometry.shape`` that returns ``None`` instead of raising on malformed coordinates."""
+    try:
+        geom = _shape(g)
+    except _SHAPE_ERRORS:
+        return None
+    try:
+        bad = not np.isfinite(shapely.get_coordinates(geom)).all()
+    except _SHAPE_ERRORS:
+        return None
+    return None if bad else geom
+
+
 def _fast_polygon(g: Mapping[str, Any]) -> Any:
     """A hole-free GeoJSON Polygon built straight from its coordinate array (``None``: use ``shape``)."""
     coords = g.get("coordinates")
@@ -277,12 +294,12 @@ def _parse_geojson(
             continue
         geom = _fast_polygon(g)
         if geom is None:
-            try:
-                geom = _shape(g)
-            except (ValueError, TypeError, AttributeError, IndexError, shapely.errors.GEOSException):
-                drops["dropped_malformed"] += 1
-                continue
-        props = f.get("properties") or {}
+            geom = safe_shape(g)
+        if geom is None:
+            drops["dropped_malformed"] += 1
+            continue
+        props = f.get("properties")
+        props = props if isinstance(props, dict) else {}
         label: object = None
         if label_property is not None:
             label = props.get(label_property)
@@ -309,7 +326,8 @@ def _parse_xbd(obj: Mapping[str, Any]) -> tuple[list[tuple[Any, str, object]], C
         if not isinstance(it, dict) or not isinstance(it.get("wkt"), str):
             drops["dropped_malformed"] += 1
             continue
-        props = it.get("properties") or {}
+        props = it.get("properties")
+        props = props if isinstance(props, dict) else {}
         if props.get("feature_type", "building") != "building":
             drops["dropped_non_polygon"] += 1
             continue

@@ -21,10 +21,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 import shapely
-from shapely.geometry import shape as _shape
 from shapely.geometry.polygon import orient
 
-from geo.damage import geojson_crs, repair_polygons
+from geo.damage import geojson_crs, repair_polygons, safe_shape
 from geo.errors import CRSError, InvalidGeometryError, NoStartZoneError
 from geo.georef import transform_xy
 
@@ -118,13 +117,13 @@ def parse_start_zones(obj: Any, *, crs: str | None = None) -> list[StartZone]:
             raise InvalidGeometryError(
                 f"start zone feature {i} is a {g.get('type')!r}; use Polygon, MultiPolygon, Point or MultiPoint"
             )
-        try:
-            geom = _shape(g)
-        except (ValueError, TypeError, AttributeError, IndexError, shapely.errors.GEOSException) as exc:
-            raise InvalidGeometryError(f"start zone feature {i} has malformed coordinates") from exc
+        geom = safe_shape(g)
+        if geom is None:
+            raise InvalidGeometryError(f"start zone feature {i} has malformed coordinates")
         if geom.is_empty:
             raise InvalidGeometryError(f"start zone feature {i} is empty")
-        props = f.get("properties") or {}
+        props = f.get("properties")
+        props = props if isinstance(props, dict) else {}
         types = props.get("robot_types")
         if types is None:
             rt: tuple[str, ...] | None = None

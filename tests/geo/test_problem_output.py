@@ -166,3 +166,17 @@ def test_candidates_geojson_is_rfc7946(webodm_scene: geo.Scene, tmp_path: Path) 
             ring = f["geometry"]["coordinates"][0]
             assert ring[0] == ring[-1]
     json.dumps(fc, allow_nan=False)
+
+
+def test_outputs_validate_as_geojson_and_report_is_json(webodm_scene: geo.Scene) -> None:
+    from geojson_pydantic import FeatureCollection
+
+    spec = geo.scene_to_problem(
+        webodm_scene, TEAM, method="single_random", horizon_steps=20, dt=1.0, seed=0, options=FAST
+    )
+    out = geo.plan_to_geojson(webodm_scene, spec, planner.plan_spec(spec))
+    for fc in (out["trajectories"], out["starts"], webodm_scene.candidates_geojson()):
+        FeatureCollection.model_validate(fc)
+        json.dumps(fc, allow_nan=False)
+    json.dumps(webodm_scene.report, allow_nan=False)
+    assert isinstance(webodm_scene.report["message"], str)

@@ -35,6 +35,8 @@ from geo.georef import Georeference, crs_string, transform_xy
 
 DEFAULT_MAX_PIXELS = 2_000_000_000
 """Default budget on ``width * height`` of an orthomosaic (about 44,700 x 44,700 px)."""
+DEFAULT_MAX_BYTES = 16 * 1024**3
+"""Default budget on the uncompressed size ``width * height * bands * itemsize`` (16 GiB)."""
 DEFAULT_MAX_READ_BYTES = 256 * 1024 * 1024
 """Default budget on the bytes of one decimated read (``out_shape`` x bands x itemsize)."""
 
@@ -191,7 +193,9 @@ def _check_blocks(ds: rasterio.io.DatasetReader, file_size: int, name: str) -> N
         )
 
 
-def _info_from_dataset(ds: rasterio.io.DatasetReader, name: str, max_pixels: int | None) -> RasterInfo:
+def _info_from_dataset(
+    ds: rasterio.io.DatasetReader, name: str, max_pixels: int | None, max_bytes: int | None = None
+) -> RasterInfo:
     """Validate georeference and size of an open dataset and describe it (no pixels read)."""
     if ds.crs is None or not ds.crs.to_wkt():
         raise RasterError(
@@ -215,6 +219,13 @@ def _info_from_dataset(ds: rasterio.io.DatasetReader, name: str, max_pixels: int
         raise RasterError(
             f"{name!r} has {ds.width} x {ds.height} = {pixels} pixels, over the budget of {budget}; "
             "send a smaller or downsampled orthomosaic"
+        )
+    byte_budget = DEFAULT_MAX_BYTES if max_bytes is None else int(max_bytes)
+    size = pixels * ds.count * max(np.dtype(dt).itemsize for dt in ds.dtypes)
+    if size > byte_budget:
+        raise RasterError(
+            f"{name!r} holds {size} bytes uncompressed ({ds.count} bands of {ds.dtypes[0]}), over the budget "
+            f"of {byte_budget}; send fewer bands or a downsampled orthomosaic"
         )
     try:
         crs = crs_string(ds.crs)
@@ -268,7 +279,9 @@ def _info_from_dataset(ds: rasterio.io.DatasetReader, name: str, max_pixels: int
     )
 
 
-def inspect_raster(path: str | os.PathLike[str], *, max_pixels: int | None = None) -> RasterInfo:
+def inspect_raster(
+    path: str | os.PathLike[str], *, max_pixels: int | None = None, max_bytes: int | None = None
+) -> RasterInfo:
     """Describe a GeoTIFF orthomosaic without reading its pixels.
 
     Parameters
@@ -277,6 +290,8 @@ def inspect_raster(path: str | os.PathLike[str], *, max_pixels: int | None = Non
         A local GeoTIFF file (the service writes uploads to its own temporary file first).
     max_pixels
         Budget on ``width * height``; default :data:`DEFAULT_MAX_PIXELS`.
+    max_bytes
+        Budget on ``width * height * bands * itemsize``; default :data:`DEFAULT_MAX_BYTES`.
 
     Returns
     -------
@@ -290,7 +305,7 @@ def inspect_raster(path: str | os.PathLike[str], *, max_pixels: int | None = Non
     """
     p = _checked_path(path)
     with open_geotiff(p) as ds:
-        info = _info_from_dataset(ds, p.name, max_pixels)
+        info = _info_from_dataset(ds, p.name, max_pixels, max_bytes)
         _check_blocks(ds, p.stat().st_size, p.name)
     return info
 

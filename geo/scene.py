@@ -71,8 +71,8 @@ class SceneOptions(BaseModel):
         Force the CRS of GeoJSON damage / start-zone coordinates (default: ``crs`` member, else CRS84).
     prefer_pixels
         CRASAR files: use ``pixels`` (through the mosaic affine) rather than the ``EPSG:4326`` rings.
-    max_pixels, max_read_bytes
-        Budgets on the mosaic's pixel count and on one decimated read (see :mod:`geo.io`).
+    max_pixels, max_bytes, max_read_bytes
+        Budgets on the mosaic's pixel count, its uncompressed bytes and one decimated read (:mod:`geo.io`).
     fill_value, fill_tolerance
         Treat pixels whose every colour band is within ``fill_tolerance`` of ``fill_value``, connected to the
         mosaic's border, as no imagery (mosaics painted white / black outside the footprint; default off).
@@ -94,6 +94,7 @@ class SceneOptions(BaseModel):
     start_zones_crs: str | None = None
     prefer_pixels: bool = True
     max_pixels: int | None = Field(default=None, ge=1)
+    max_bytes: int | None = Field(default=None, ge=1)
     max_read_bytes: int | None = Field(default=None, ge=1)
     fill_value: float | None = None
     fill_tolerance: float = Field(default=0.0, ge=0)
@@ -259,7 +260,7 @@ def build_scene(
         A type has no start zone inside the footprint.
     """
     opts = options or SceneOptions()
-    info = io.inspect_raster(orthomosaic_path, max_pixels=opts.max_pixels)
+    info = io.inspect_raster(orthomosaic_path, max_pixels=opts.max_pixels, max_bytes=opts.max_bytes)
     if info.is_geographic:
         lon = (info.bounds_wgs84[0] + info.bounds_wgs84[2]) / 2
         lat = (info.bounds_wgs84[1] + info.bounds_wgs84[3]) / 2

@@ -94,6 +94,10 @@ def test_over_budget_refused_before_reading(make_tif: MakeTif) -> None:
     with pytest.raises(RasterError, match="over the budget"):
         geo.inspect_raster(p, max_pixels=9_999)
     assert geo.inspect_raster(p, max_pixels=10_000).width == 100
+    q = make_tif(np.zeros((3, 100, 100), dtype=np.float32))  # 120,000 bytes uncompressed
+    with pytest.raises(RasterError, match="uncompressed"):
+        geo.inspect_raster(q, max_bytes=119_999)
+    assert geo.inspect_raster(q, max_bytes=120_000).bands == 3
 
 
 def test_virtual_paths_and_missing_files_refused(tmp_path: Path) -> None:

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 import shapely
+from shapely.geometry.polygon import orient
 
 from geo.errors import GeoError
 from geo.scene import Scene
@@ -32,6 +33,7 @@ def _ring_lonlat(scene: Scene, ring: npt.ArrayLike) -> list[list[float]]:
 
 
 def _polygon_lonlat(scene: Scene, poly: Any) -> dict[str, Any]:
+    poly = orient(poly, 1.0)  # RFC 7946 right-hand rule: exterior counter-clockwise, holes clockwise
     rings = [_ring_lonlat(scene, np.asarray(poly.exterior.coords))]
     rings += [_ring_lonlat(scene, np.asarray(r.coords)) for r in poly.interiors]
     return {"type": "Polygon", "coordinates": rings}

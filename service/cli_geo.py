@@ -7,7 +7,8 @@
 
 A team file (JSON, or YAML for ``.yaml`` / ``.yml``) is either a list of team entries (``name``, ``count``,
 ``motion``, optional ``sensor``) or an object with ``team`` and optionally ``method``, ``horizon_steps``,
-``dt``, ``seed``, ``n_coefficients`` and ``options`` (solver options); command-line flags override it.
+``dt``, ``seed``, ``n_coefficients``, ``options`` (solver options) and, for method ``fixed``, ``starts``
+(domain metres) or ``starts_wgs84`` (``[lon, lat]`` per robot); command-line flags override it.
 Without ``--team``, ``prepare`` uses one integrator robot (5 m/s) per robot type named by the start zones
 (``uav`` when they name none).
 
@@ -91,6 +92,13 @@ def _team_doc(args: argparse.Namespace, zone_names: list[str]) -> dict[str, Any]
     return doc
 
 
+def _starts(doc: dict[str, Any], scene: Any) -> Any:
+    """``starts`` (domain metres) or ``starts_wgs84`` (``[lon, lat]`` per robot) of the team file."""
+    if doc.get("starts_wgs84") is not None:
+        return scene.georef.wgs84_to_domain(doc["starts_wgs84"]).tolist()
+    return doc.get("starts")
+
+
 def _prepare(cmd: str, args: argparse.Namespace) -> tuple[Any, Any] | int:
     """Build the scene and the problem and write the prepare outputs; an int is an exit code."""
     import geo
@@ -128,7 +136,7 @@ def _prepare(cmd: str, args: argparse.Namespace) -> tuple[Any, Any] | int:
             dt=float(doc.get("dt", 1.0)),
             seed=int(doc.get("seed", 0)),
             n_coefficients=int(doc.get("n_coefficients", 10)),
-            starts=doc.get("starts"),
+            starts=_starts(doc, scene),
             options=doc.get("options"),
         )
     except ValidationError as exc:

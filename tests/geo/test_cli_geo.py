@@ -117,3 +117,37 @@ def test_plan_site_yaml_team_writes_geojson(tmp_path: Path) -> None:
     assert json.loads((out / "starts.geojson").read_text())["features"][0]["geometry"]["type"] == "Point"
     assert (out / "qgc" / "robot-0-uav.plan").is_file() and (out / "plan.gpkg").is_file()
     assert (out / "plan.kml").read_text().startswith("<?xml") and "<rte>" in (out / "plan.gpx").read_text()
+
+
+def test_prepare_fixed_starts_in_lonlat(tmp_path: Path) -> None:
+    requires_shared()
+    zones = json.loads((EXAMPLES / "webodm" / "start_zones.geojson").read_text())
+    truck = next(f for f in zones["features"] if f["properties"]["name"] == "truck")["geometry"]["coordinates"]
+    team = {
+        "method": "fixed",
+        "horizon_steps": 20,
+        "starts_wgs84": [truck],
+        "team": [{"name": "uav", "count": 1, "motion": {"model": "integrator", "max_speed": 2.0}}],
+    }
+    tf = tmp_path / "team.json"
+    tf.write_text(json.dumps(team))
+    out = tmp_path / "out"
+    code = main(
+        [
+            "prepare",
+            "--orthomosaic",
+            str(REAL / "webodm" / "orthophoto.tif"),
+            "--start-zones",
+            str(EXAMPLES / "webodm" / "start_zones.geojson"),
+            "--team",
+            str(tf),
+            "--grid",
+            "32",
+            "--out",
+            str(out),
+        ]
+    )
+    assert code == 0
+    problem = json.loads((out / "problem.json").read_text())
+    (start,) = problem["starts"]
+    assert start == pytest.approx(problem["team"][0]["start_candidates"][0], abs=1e-3)

@@ -165,6 +165,7 @@ def test_candidates_geojson_is_rfc7946(webodm_scene: geo.Scene, tmp_path: Path) 
         if f["geometry"]["type"] == "Polygon":
             ring = f["geometry"]["coordinates"][0]
             assert ring[0] == ring[-1]
+            assert shapely.LinearRing(ring).is_ccw  # RFC 7946 right-hand rule
     json.dumps(fc, allow_nan=False)
 
 

@@ -85,6 +85,7 @@ def _run(image: str, name: str, env: dict[str, str], volume: Path, *command: str
     )  # fmt: skip
 
 
+@pytest.mark.distributed
 def test_image_in_distributed_mode(image: str, tmp_path: Path, pg_database: str, redis_url: str) -> None:
     """The API and two workers from the same image, on PostgreSQL and Redis, sharing a data volume."""
     import uuid

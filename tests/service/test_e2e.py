@@ -82,7 +82,7 @@ class Deployment:
             store.dispose()
 
 
-@pytest.fixture(scope="module", params=["embedded", "distributed"])
+@pytest.fixture(scope="module", params=["embedded", pytest.param("distributed", marks=pytest.mark.distributed)])
 def deployment(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Deployment]:
     wd = tmp_path_factory.mktemp(request.param)
     extra = {"ERGOSAR_DATA_DIR": str(wd / "data"), "ERGOSAR_WORKERS": "2"}

@@ -277,3 +277,26 @@ def test_geographic_mosaic_crasar_pixels_agree_with_the_lonlat_rings(make_tif: M
     assert (rows.max() - rows.min() + 1) * dy == pytest.approx(221, abs=2 * dy)
     ny, nx = m.shape
     assert cols.mean() < nx / 2 < rows.mean()  # row 0 is south: pixel rows 1-3 from the top are north
+
+
+def test_label_table_label_property_and_weights_are_honoured(rgb4: Path) -> None:
+    damage = _utm_fc(
+        [
+            (_box(X0, Y0 + 6, X0 + 1, Y0 + 7), {"state": "Flooded"}),  # south-west cell
+            (_box(X0 + 3, Y0 + 9, X0 + 4, Y0 + 10), {"state": "destroyed"}),  # north-east cell
+        ]
+    )
+    opts = geo.SceneOptions(
+        grid=4,
+        label_property="state",
+        label_table={"flooded": "destroyed"},
+        damage_weights={"destroyed": 2.0},
+        background_weight=0.0,
+    )
+    scene = geo.build_scene(rgb4, damage=damage, options=opts)
+    m = scene.information_map
+    assert m[0, 0] == pytest.approx(0.5) and m[3, 3] == pytest.approx(0.5)
+    assert scene.report["damage"]["classes"] == {"destroyed": 2}
+    unknown = geo.build_scene(rgb4, damage=damage, options=geo.SceneOptions(grid=4, label_property="state"))
+    assert unknown.report["damage"]["unknown_labels"] == {"Flooded": 1}
+    assert "unknown labels" in unknown.report["message"]

@@ -98,11 +98,14 @@ def run(args: argparse.Namespace) -> int:
 
 
 def show_table(table: Any, gap: Any, console: Any) -> None:
-    """Print the improvement table (and the exhaustive gap) with rich."""
+    """Print the improvement table (and the exhaustive gap): rich tables on a terminal, else Markdown."""
     from rich.table import Table
 
-    from service.experiment.tables import table_lines
+    from service.experiment.tables import format_markdown, table_lines
 
+    if not console.is_terminal:
+        print(format_markdown(table, gap), end="")
+        return
     lines = table_lines(table)
     t = Table(title="ergodic metric (domain-normalised) and improvement over single_random")
     for h in lines[0]:

@@ -21,7 +21,8 @@ is the synthetic team scaled to the site: with ``L`` the site's long side in met
 ``dt = L / 1000`` seconds apart and speeds are physical (homogeneous UAV 10 m/s, heterogeneous UAV
 12 m/s and ground robot 6 m/s), so, as on the synthetic maps, a robot moves 1% (1.2%, 0.6%) of the site per
 sample; sensor sigmas are the synthetic ones times ``L`` and the ground robot's curvature bound ``25 / L``.
-Homogeneous teams may start in every zone (the zones' ``robot_types`` are dropped).
+Homogeneous teams may start in every zone (the zones' ``robot_types`` are dropped). By default the
+problems are then rescaled to site units (every length divided by ``L``, see :func:`rescale_problem`).
 """
 
 from __future__ import annotations
@@ -191,6 +192,34 @@ def _zones(site: str, team: str) -> dict[str, Any]:
     return doc
 
 
+def rescale_problem(doc: Mapping[str, Any], length: float) -> dict[str, Any]:
+    """The same problem with every length divided by ``length`` (metres -> site units; times unchanged).
+
+    The ergodic metric of a plan is invariant under this change once multiplied by the domain's area (see
+    :mod:`service.experiment.tables`), and so are coverage and time to detect. The real suite plans in
+    site units (the long side is 1) because the planner's L-BFGS stopping tolerances are absolute
+    (``gtol=1e-12``, ``ftol=1e-13`` in :meth:`planner.trajectory.Program.optimize`): in metres the metric
+    of a 500 m - 2.7 km site is 1e-7 - 1e-9 and the optimiser stops after a fraction of its iterations.
+    """
+    out: dict[str, Any] = json.loads(json.dumps(doc))
+    k = 1.0 / length
+    out["domain"] = {"width": doc["domain"]["width"] * k, "height": doc["domain"]["height"] * k}
+    for t in out["team"]:
+        t["motion"]["max_speed"] *= k
+        if "max_curvature" in t["motion"]:
+            t["motion"]["max_curvature"] /= k
+        if t.get("sensor", {}).get("model") == "gaussian":
+            t["sensor"]["sigma"] *= k
+        t["start_candidates"] = [[x * k, y * k] for x, y in t.get("start_candidates", [])]
+        t["start_regions"] = [[[x * k, y * k] for x, y in ring] for ring in t.get("start_regions", [])]
+    if out.get("starts"):
+        out["starts"] = [[x * k, y * k] for x, y in out["starts"]]
+    opts = out.get("options") or {}
+    if opts.get("coverage_radius"):
+        opts["coverage_radius"] *= k
+    return out
+
+
 def real_maps(team: str, n_maps: int, settings: ExperimentSettings) -> list[tuple[str, dict[str, Any]]]:
     """The real suite's problems (first ``n_maps`` sites) as ``(site, problem dict)``."""
     import geo
@@ -211,7 +240,8 @@ def real_maps(team: str, n_maps: int, settings: ExperimentSettings) -> list[tupl
             seed=0,
             n_coefficients=settings.n_coefficients,
         )
-        out.append((site, spec.model_dump(mode="json")))
+        doc = spec.model_dump(mode="json")
+        out.append((site, rescale_problem(doc, el) if settings.real_site_units else doc))
     return out
 
 

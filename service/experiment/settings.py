@@ -65,6 +65,9 @@ class ExperimentSettings:
         screening points per start region).
     real_grid : int
         Planning cells on the long side of a real-world map (default 96).
+    real_site_units : bool
+        Plan real-world maps in site units (lengths divided by the site's long side; default True), see
+        :func:`service.experiment.real.rescale_problem`.
     exhaustive_maps : int
         Homogeneous synthetic maps on which ``multi_optimized`` is compared with an exhaustive
         enumeration of start multisets (candidate points only; default 10, 0 to skip).
@@ -77,6 +80,7 @@ class ExperimentSettings:
     n_coefficients: int = 10
     solver: dict[str, Any] = field(default_factory=_default_solver)
     real_grid: int = 96
+    real_site_units: bool = True
     exhaustive_maps: int = 10
     seed: int = 0
 

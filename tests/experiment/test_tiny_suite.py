@@ -1,0 +1,116 @@
+"""A tiny experiment end to end: 2 maps x 1 run, short horizon; the CSV has every column."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from service.experiment import ExperimentSettings, run_experiment
+from service.experiment.tables import RUN_COLUMNS
+
+REQUIRED = (
+    "suite",
+    "team",
+    "map",
+    "run",
+    "method",
+    "ergodic_metric",
+    "coverage_25",
+    "coverage_50",
+    "coverage_100",
+    "time_to_detect_s",
+    "wall_s",
+)
+
+TINY = ExperimentSettings(
+    horizon_steps=40,
+    n_coefficients=6,
+    solver={
+        "max_iterations": 15,
+        "levels": 1,
+        "screen_iterations": 5,
+        "screen_budget": 6,
+        "refine_top": 1,
+        "region_samples": 2,
+    },
+    real_grid=32,
+    exhaustive_maps=1,
+)
+
+
+def _csv(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_tiny_synthetic_suite_end_to_end(tmp_path: Path) -> None:
+    res = run_experiment(
+        tmp_path,
+        suites=["synthetic"],
+        teams=["homogeneous", "heterogeneous"],
+        settings=TINY,
+        maps=2,
+        runs=1,
+        jobs=1,
+        progress=False,
+    )
+    rows = _csv(tmp_path / "runs.csv")
+    assert set(REQUIRED) <= set(rows[0]) and list(rows[0]) == list(RUN_COLUMNS)
+    # homogeneous: 2 maps x 4 methods; heterogeneous: 2 maps x 4 methods x 2 planner modes
+    assert len(rows) == 8 + 16
+    assert {r["planner"] for r in rows if r["team"] == "heterogeneous"} == {"spectral", "auto"}
+    for r in rows:
+        assert r["status"] in ("converged", "max_iterations"), r
+        for col in REQUIRED[5:]:
+            assert float(r[col]) >= 0, (col, r)
+    ex = _csv(tmp_path / "exhaustive.csv")
+    assert {r["method"] for r in ex} == {"fixed", "multi_optimized"}
+    assert res["gap"] and res["gap"][0]["n_assignments"] == len(ex) - 1
+    summary = _csv(tmp_path / "summary.csv")
+    assert len(summary) == 4 + 8
+    for name in ("bars_homogeneous.png", "bars_heterogeneous.png", "paths_synthetic_heterogeneous.png"):
+        assert (tmp_path / name).stat().st_size > 1000
+    assert "improvement" in (tmp_path / "table.md").read_text()
+    assert json.loads((tmp_path / "settings.json").read_text())["runs"] == 1
+
+
+def test_cli_parallel_two_workers(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from service.cli import main
+
+    code = main(
+        [
+            "experiment",
+            "--suite",
+            "synthetic",
+            "--team",
+            "homogeneous",
+            "--maps",
+            "2",
+            "--runs",
+            "1",
+            "--jobs",
+            "2",
+            "--horizon",
+            "30",
+            "--iterations",
+            "10",
+            "--no-exhaustive",
+            "--no-figures",
+            "--out",
+            str(tmp_path),
+        ]
+    )
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "multi_optimized" in out and "paper" in out
+    rows = _csv(tmp_path / "runs.csv")
+    assert len(rows) == 8 and set(REQUIRED) <= set(rows[0])
+
+
+def test_cli_rejects_bad_arguments(tmp_path: Path) -> None:
+    from service.cli import main
+
+    assert main(["experiment", "--runs", "0", "--out", str(tmp_path)]) == 2

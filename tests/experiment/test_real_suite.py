@@ -25,7 +25,9 @@ def test_every_site_builds_with_separate_zones_per_type() -> None:
             assert t["start_regions"], t["name"]
         uav, ugv = doc["team"]
         assert uav["start_regions"] != ugv["start_regions"]
-        assert doc["dt"] == pytest.approx(max(doc["domain"]["width"], doc["domain"]["height"]) / 1000)
+        # planned in site units: the long side is 1, a UAV moves 1.2% of it per sample
+        assert max(doc["domain"]["width"], doc["domain"]["height"]) == pytest.approx(1.0)
+        assert uav["motion"]["max_speed"] * doc["dt"] == pytest.approx(0.012)
 
 
 def test_tiny_real_run(tmp_path: Path) -> None:

@@ -6,10 +6,12 @@ the best few are optimised in full, their starts refined continuously inside sta
 instances the screening is exhaustive over all multisets of candidates (robots of a type are
 interchangeable); on larger ones a coordinate descent over robots explores it within a budget.
 
-Heterogeneous teams are planned by spectral allocation (each type on its band of the map's spectrum, see
-:func:`spectral_targets`), jointly (one centralised optimisation of the whole team's metric), or ``auto``:
-spectral first (which also makes the start search separable by type), then a joint refinement of the
-whole team from the spectral solution, which can only lower the team metric.
+Heterogeneous teams are planned by spectral allocation (``spectral``: each type on its band of the map's
+spectrum, see :func:`spectral_targets`), or jointly (``joint``: one centralised optimisation of the whole
+team's metric). ``auto`` (the default) plans jointly, which measured far better than spectral planning in
+this centralised optimiser (README), and uses the spectral bands only where they pay: when the joint space
+of start assignments exceeds the screening budget, each type's starts are screened on its own band
+(separable, so the budget goes much further) and the best per-type choices are then screened jointly.
 """
 
 from __future__ import annotations
@@ -491,7 +493,7 @@ def _plan(
     p = problem
     rng = np.random.default_rng([p.seed, 104729])
     n_types = len(p.types)
-    spectral = n_types > 1 and hetero_mode in ("spectral", "auto")
+    spectral = n_types > 1 and hetero_mode == "spectral"
     full = runner.full_schedule
     refine_top = runner.opts.refine_top
 
@@ -558,7 +560,13 @@ def _plan(
             sols.extend(runner.best_of(cand_seats, [target], "refining"))
         return sols, f"an optimised start per robot ({runner.screened} assignments screened)"
     tis = list(range(n_types))
-    ranked = _multiset_search(runner, tis, lambda seats: runner.screen(seats, p.phi))
+    n_joint = math.prod(math.comb(len(t.options) + t.count - 1, t.count) for t in p.types)
+    how = "an optimised start per robot"
+    if n_types > 1 and hetero_mode == "auto" and n_joint > runner.opts.screen_budget:
+        ranked = _spectral_seeded_search(runner)
+        how += " (start search type by type on the spectral bands, then jointly)"
+    else:
+        ranked = _multiset_search(runner, tis, lambda seats: runner.screen(seats, p.phi))
     cands_j = []
     for _, assign in ranked[:refine_top]:
         seats = []
@@ -567,7 +575,35 @@ def _plan(
                 seats.append(_seat_from_option(robot, ti, p.types[ti].options[oi]))
         cands_j.append([seats])
     best = runner.best_of(cands_j, [p.phi], "refining")
-    return best, f"an optimised start per robot ({runner.screened} assignments screened)"
+    return best, f"{how} ({runner.screened} assignments screened)"
+
+
+def _spectral_seeded_search(runner: _Runner) -> list[tuple[float, tuple[tuple[int, ...], ...]]]:
+    """Start search for a heterogeneous team whose joint assignment space exceeds the screening budget.
+
+    Each type's assignments are screened on its spectral band (separable: the budget is spent per type),
+    then the per-type best ones are combined (the best of every type, and each type's runners-up with the
+    others' best) and the combinations screened jointly on the full map.
+    """
+    p = runner.p
+    k = max(2, runner.opts.refine_top)
+    per_type = []
+    for ti in range(len(p.types)):
+        target = runner.targets[ti]
+        ranked = _multiset_search(runner, [ti], functools.partial(runner.screen, target=target))
+        per_type.append([a[0] for _, a in ranked[:k]])
+    combos = {tuple(best[0] for best in per_type)}
+    for ti, lst in enumerate(per_type):
+        for alt in lst[1:]:
+            combos.add(tuple(alt if j == ti else per_type[j][0] for j in range(len(per_type))))
+    scored = []
+    for combo in sorted(combos):
+        seats = []
+        for ti, assign in enumerate(combo):
+            for robot, oi in zip(_robots_of(p, ti), assign, strict=True):
+                seats.append(_seat_from_option(robot, ti, p.types[ti].options[oi]))
+        scored.append((runner.screen(seats, p.phi), combo))
+    return sorted(scored)
 
 
 def _positions(sol: _Solution) -> dict[int, tuple[Array, Array]]:
@@ -603,31 +639,13 @@ def _team_metric(problem: Problem, positions: list[Array], robots: list[int]) ->
     return footprint_metric(problem.basis, problem.phi, positions, filters, probs)
 
 
-def _joint_refine(runner: _Runner, sols: list[_Solution]) -> _Solution:
-    """Optimise the whole team on the full map from per-type solutions (finest level)."""
-    p = runner.p
-    seats: list[_Seat] = []
-    init: dict[int, Array] = {}
-    for sol in sols:
-        prog = sol.program
-        for bi, ti in enumerate(sol.block_types):
-            init[ti] = prog.block_params(sol.x, bi).copy()
-            starts = prog.starts_of(sol.x, bi)
-            mine = sorted((s for s in sol.seats if s.type_index == ti), key=lambda s: s.robot)
-            for j, s in enumerate(mine):
-                seats.append(_Seat(s.robot, ti, starts[j].copy(), s.triangle, s.ref, s.share))
-    refine = any(s.triangle is not None for s in seats)
-    return runner.solve(seats, p.phi, [(1, runner.opts.max_iterations)], refine=refine, stage="joint", init=init)
-
-
 def _estimate_work(problem: Problem, method: str, runner: _Runner, hetero: str) -> int:
     full = sum(it for _, it in runner.full_schedule)
     screen = runner.screen_schedule[0][1]
     n_types = len(problem.types)
-    groups = n_types if (n_types > 1 and hetero in ("spectral", "auto")) else 1
-    joint = runner.opts.max_iterations if (n_types > 1 and hetero == "auto") else 0
+    groups = n_types if (n_types > 1 and hetero == "spectral") else 1
     if method in ("fixed", "single_random", "multi_random"):
-        return groups * full + joint
+        return groups * full
     # successive halving: every level for the survivors, half of them going on
     halving = 0
     alive = runner.opts.refine_top
@@ -636,8 +654,8 @@ def _estimate_work(problem: Problem, method: str, runner: _Runner, hetero: str) 
         alive = max(1, math.ceil(alive / 2))
     if method == "single_optimized":
         n = sum(len(t.options) for t in problem.types)
-        return n * screen * groups + halving * groups + joint
-    if n_types > 1 and hetero == "joint":
+        return n * screen * groups + halving * groups
+    if n_types > 1 and hetero != "spectral":
         n_assign = min(
             runner.opts.screen_budget,
             math.prod(math.comb(len(t.options) + t.count - 1, t.count) for t in problem.types),
@@ -646,7 +664,7 @@ def _estimate_work(problem: Problem, method: str, runner: _Runner, hetero: str) 
         n_assign = sum(
             min(runner.opts.screen_budget, math.comb(len(t.options) + t.count - 1, t.count)) for t in problem.types
         )
-    return n_assign * screen + halving * groups + joint
+    return n_assign * screen + halving * groups
 
 
 def _check(problem: Problem, trajs: list[Trajectory]) -> list[str]:
@@ -711,19 +729,13 @@ def plan(
     tracker.total = _estimate_work(problem, method, runner, hetero)
     timings: dict[str, float] = {}
     n_types = len(problem.types)
-    planner_mode = (
-        "joint" if n_types == 1 or hetero == "joint" else ("spectral" if hetero == "spectral" else "spectral+joint")
-    )
+    planner_mode = "spectral" if n_types > 1 and hetero == "spectral" else "joint"
     times = np.arange(problem.horizon_steps, dtype=np.float64) * problem.dt
     try:
         tracker.report("screening", f"planning with method {method}", force=True)
         t0 = time.perf_counter()
         sols, how = _plan(problem, method, tracker, runner, hetero)
         timings["search_s"] = time.perf_counter() - t0
-        if n_types > 1 and hetero == "auto":
-            t0 = time.perf_counter()
-            sols = [_joint_refine(runner, sols)]
-            timings["joint_s"] = time.perf_counter() - t0
     except _Cancelled:
         wall = time.perf_counter() - t_start
         return PlanResult(

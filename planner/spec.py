@@ -153,8 +153,9 @@ class SolverOptions(_Model):
     boundary_weight: float = Field(default=50.0, gt=0, description="diff-drive domain penalty weight")
     heterogeneous: Literal["auto", "spectral", "joint"] = Field(
         default="auto",
-        description="spectral: each type plans on its band; joint: one centralised optimisation; "
-        "auto: spectral, then a joint refinement of the whole team",
+        description="spectral: each type plans on its band of the map's spectrum; joint: one centralised "
+        "optimisation of the team; auto: joint, with the start search type by type on the spectral bands "
+        "when the joint start space exceeds screen_budget",
     )
     coverage_radius: float | None = Field(
         default=None,

@@ -71,7 +71,7 @@ def test_heterogeneous_team_every_method(method: str) -> None:
     spec = _spec(hetero_problem(), method=method, starts=starts)
     result = plan(spec)
     _assert_valid(spec, result)
-    assert result.planner == "spectral+joint"
+    assert result.planner == "joint"
 
 
 def test_optimized_beats_random_on_average(small: dict[str, Any]) -> None:
@@ -168,14 +168,21 @@ def test_heterogeneous_planner_modes(hetero: dict[str, Any], mode: str) -> None:
     spec = _spec(hetero, method="multi_random", options={**hetero["options"], "heterogeneous": mode})
     result = plan(spec)
     _assert_valid(spec, result)
-    assert result.planner == {"spectral": "spectral", "joint": "joint", "auto": "spectral+joint"}[mode]
+    assert result.planner == {"spectral": "spectral", "joint": "joint", "auto": "joint"}[mode]
 
 
-def test_joint_refinement_does_not_worsen_spectral(hetero: dict[str, Any]) -> None:
-    base = {**hetero["options"]}
-    spectral = plan(_spec(hetero, method="multi_random", options={**base, "heterogeneous": "spectral"}))
-    auto = plan(_spec(hetero, method="multi_random", options={**base, "heterogeneous": "auto"}))
-    assert auto.ergodic_metric <= spectral.ergodic_metric * (1 + 1e-9)
+def test_auto_screens_type_by_type_when_the_joint_start_space_is_too_large(hetero: dict[str, Any]) -> None:
+    # 2 UAV candidates for 1 robot x 6 region samples for 2 robots = 2 x 21 = 42 joint assignments
+    opts = {**hetero["options"], "screen_budget": 10, "refine_top": 2}
+    spec = _spec(hetero, method="multi_optimized", options=opts)
+    result = plan(spec)
+    _assert_valid(spec, result)
+    assert "type by type" in result.message
+    # per type (2 + 21 multisets, each within the budget) plus the joint combinations, not 42 joint ones
+    assert result.screened < 42
+    joint = plan(_spec(hetero, method="multi_optimized", options={**opts, "heterogeneous": "joint"}))
+    assert "type by type" not in joint.message
+    assert joint.screened <= 10 + 1
 
 
 def test_evaluation_of_a_plan(small: dict[str, Any]) -> None:

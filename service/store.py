@@ -141,8 +141,8 @@ class JobRecord:
             lease=row["lease"],
             worker=row["worker"],
             cancel_requested=bool(row["cancel_requested"]),
-            inputs=row["inputs"],
-            results=row["results"],
+            inputs=row.get("inputs") or {},
+            results=row.get("results"),
             error=row["error"],
             idempotency_key=row["idempotency_key"],
         )
@@ -160,7 +160,8 @@ class RasterRecord:
     created: datetime
 
 
-_SUMMARY_COLUMNS = [c for c in jobs_table.c if c.name not in ("results",)]
+_SUMMARY_COLUMNS = [c for c in jobs_table.c if c.name not in ("results", "inputs")]
+"""What status documents need: everything but the (large) inputs and results."""
 
 
 def _sqlite_pragmas(dbapi_connection: Any, _record: Any) -> None:
@@ -311,7 +312,10 @@ class JobStore:
         return job
 
     def get_job(self, job_id: str, *, owner: str | None = None, with_results: bool = True) -> JobRecord | None:
-        """Return a job, or None when it does not exist (or belongs to another owner)."""
+        """Return a job, or None when it does not exist (or belongs to another owner).
+
+        With ``with_results=False`` only the status is read: ``inputs`` is empty and ``results`` None.
+        """
         cols = list(jobs_table.c) if with_results else _SUMMARY_COLUMNS
         stmt = sa.select(*cols).where(jobs_table.c.id == job_id)
         if owner is not None:
@@ -320,9 +324,7 @@ class JobStore:
             row = conn.execute(stmt).mappings().first()
         if row is None:
             return None
-        data = dict(row)
-        data.setdefault("results", None)
-        return JobRecord.from_row(data)
+        return JobRecord.from_row(row)
 
     def list_jobs(
         self,
@@ -352,7 +354,7 @@ class JobStore:
         with self.engine.connect() as conn:
             rows = conn.execute(stmt).mappings().all()
             total = int(conn.execute(count).scalar_one())
-        return [JobRecord.from_row({**r, "results": None}) for r in rows], total
+        return [JobRecord.from_row(r) for r in rows], total
 
     def dismiss(self, job_id: str, *, owner: str | None = None) -> JobRecord | None:
         """Dismiss a job: an unfinished job becomes ``dismissed`` at once and its worker is told to stop.

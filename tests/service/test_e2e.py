@@ -265,3 +265,22 @@ def test_fixed_starts_in_lon_lat(deployment: Deployment, raster: dict[str, Any])
         res = c.get(f"/jobs/{job['jobID']}/results").json()
     got = [f["geometry"]["coordinates"] for f in res["starts"]["features"]]
     assert np.allclose(got, starts, atol=1e-6)
+
+
+def test_graceful_restart_hands_the_running_job_back(deployment: Deployment) -> None:
+    if deployment.mode != "embedded":
+        pytest.skip("in distributed mode the API runs no jobs; Celery's warm shutdown covers the workers")
+    with deployment.client() as c:
+        job = _execute(c, {"seconds": 30}, process="sleep")
+        wait_status(c, job["jobID"], {"running"}, 30)
+    deployment.server.stop()  # SIGTERM: the worker gives the job back instead of letting it go stale
+    store = deployment.store()
+    try:
+        rec = store.get_job(job["jobID"])
+        assert rec is not None and rec.status == "accepted" and rec.lease is None, rec
+    finally:
+        store.dispose()
+    deployment.server.start()
+    with deployment.client() as c:
+        wait_status(c, job["jobID"], {"running"}, 10)
+        assert c.delete(f"/jobs/{job['jobID']}").json()["status"] == "dismissed"

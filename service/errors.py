@@ -36,6 +36,7 @@ UNAUTHORIZED = _URN + "unauthorized"
 IDEMPOTENCY_CONFLICT = _URN + "idempotency-conflict"
 INTERNAL = _URN + "internal"
 WORKER_LOST = _URN + "worker-lost"
+PLANNING_FAILED = _URN + "planning-failed"
 
 ERROR_TABLE: dict[str, tuple[int, str, str]] = {
     # geo: bad rasters, polygons, CRSs are the client's input

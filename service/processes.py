@@ -17,7 +17,14 @@ from typing import TYPE_CHECKING, Any
 
 from pydantic import BaseModel, ValidationError
 
-from service.errors import ServiceError, invalid_field, invalid_input, no_such_process, problem_for_exception
+from service.errors import (
+    PLANNING_FAILED,
+    ServiceError,
+    invalid_field,
+    invalid_input,
+    no_such_process,
+    problem_for_exception,
+)
 from service.inputs import InformationMapInputs, PlanSearchInputs, SleepInputs
 from service.settings import Settings
 
@@ -256,7 +263,7 @@ def _run_plan_search(ctx: JobContext, inputs: PlanSearchInputs) -> dict[str, Any
         ctx.check()
         raise StopIteration
     if result.status == "failed":
-        raise RuntimeError(f"the planner failed: {result.message}")
+        raise ServiceError(500, PLANNING_FAILED, "Planning failed", f"the planner failed: {result.message}")
     metric_random: float | None = None
     if inputs.method == "single_random":
         metric_random = float(result.ergodic_metric)

@@ -284,3 +284,16 @@ def test_graceful_restart_hands_the_running_job_back(deployment: Deployment) -> 
     with deployment.client() as c:
         wait_status(c, job["jobID"], {"running"}, 10)
         assert c.delete(f"/jobs/{job['jobID']}").json()["status"] == "dismissed"
+
+
+def test_a_geo_error_fails_the_job_with_its_problem(deployment: Deployment, raster: dict[str, Any]) -> None:
+    inputs = scene_inputs(raster["bounds_wgs84"], f"/rasters/{raster['id']}")
+    far = [[[10.0, 10.0], [10.001, 10.0], [10.001, 10.001], [10.0, 10.001], [10.0, 10.0]]]
+    for f in inputs["damage"]["features"]:
+        f["geometry"]["coordinates"] = far  # parses, but lies nowhere near the imagery
+    with deployment.client() as c:
+        job = _execute(c, inputs)
+        done = wait_status(c, job["jobID"], TERMINAL, 60)
+    assert done["status"] == "failed", done
+    assert done["error"]["status"] == 422 and done["error"]["type"].startswith("urn:ergosar:problem:")
+    assert done["error"]["detail"] == done["message"] and "Traceback" not in done["message"]

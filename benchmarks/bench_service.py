@@ -25,6 +25,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import uuid
 from pathlib import Path
 from typing import Any
 
@@ -44,10 +45,19 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
+PG_ADMIN_URL = os.environ.get("ERGOSAR_BENCH_PG_URL", "postgresql://postgres@127.0.0.1:5432/test")
+REDIS_URL = os.environ.get("ERGOSAR_BENCH_REDIS_URL", "redis://127.0.0.1:6379/12")
+
+
 class Server:
-    def __init__(self, workers: int, data_dir: Path) -> None:
+    """``ergosar serve`` on a free port; in distributed mode also ``workers`` x ``ergosar worker`` (one job each)
+    on a fresh PostgreSQL database and a fresh Celery queue."""
+
+    def __init__(self, workers: int, data_dir: Path, mode: str = "embedded") -> None:
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
+        self.mode = mode
+        self.database: str | None = None
         env = {k: v for k, v in os.environ.items() if not k.startswith("ERGOSAR_")}
         env.update(
             ERGOSAR_DATA_DIR=str(data_dir),
@@ -56,11 +66,25 @@ class Server:
             OMP_NUM_THREADS="1",
             MKL_NUM_THREADS="1",
         )
-        self.log = (data_dir.parent / f"server-{workers}.log").open("ab")
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "service.cli_server", "serve", "--port", str(self.port), "--log-level", "warning"],
-            env=env, cwd=REPO, stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True,
-        )  # fmt: skip
+        if mode == "distributed":
+            import psycopg
+
+            self.database = f"ergosar_bench_{uuid.uuid4().hex[:10]}"
+            with psycopg.connect(PG_ADMIN_URL, autocommit=True) as conn:
+                conn.execute(f'CREATE DATABASE "{self.database}"')
+            env.update(
+                ERGOSAR_DATABASE_URL=PG_ADMIN_URL.rsplit("/", 1)[0] + "/" + self.database,
+                ERGOSAR_BROKER_URL=REDIS_URL,
+                ERGOSAR_CELERY_QUEUE=f"ergosar-bench-{uuid.uuid4().hex[:8]}",
+            )
+        data_dir.mkdir(parents=True, exist_ok=True)
+        self.log = (data_dir.parent / f"{mode}-{workers}-{self.port}.log").open("ab")
+        self.procs: list[subprocess.Popen[bytes]] = []
+        if mode == "distributed":
+            for i in range(workers):
+                self.procs.append(self._spawn(["worker", "--concurrency", "1", "--hostname", f"bench{i}@%h"], env))
+        self.api = self._spawn(["serve", "--port", str(self.port), "--log-level", "warning"], env)
+        self.procs.append(self.api)
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
             try:
@@ -68,19 +92,32 @@ class Server:
                     return
             except httpx.HTTPError:
                 pass
-            if self.proc.poll() is not None:
+            if self.api.poll() is not None:
                 raise RuntimeError("the server exited during start-up")
             time.sleep(0.2)
         raise RuntimeError("the server did not start within 60 s")
 
+    def _spawn(self, args: list[str], env: dict[str, str]) -> subprocess.Popen[bytes]:
+        return subprocess.Popen(
+            [sys.executable, "-m", "service.cli_server", *args],
+            env=env, cwd=REPO, stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True,
+        )  # fmt: skip
+
     def stop(self) -> None:
-        self.proc.terminate()
-        try:
-            self.proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            os.killpg(self.proc.pid, 9)
-            self.proc.wait()
+        for p in self.procs:
+            p.terminate()
+        for p in self.procs:
+            try:
+                p.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, 9)
+                p.wait()
         self.log.close()
+        if self.database is not None:
+            import psycopg
+
+            with psycopg.connect(PG_ADMIN_URL, autocommit=True) as conn:
+                conn.execute(f'DROP DATABASE IF EXISTS "{self.database}" WITH (FORCE)')
 
 
 def lonlat_box(b: list[float], fx0: float, fy0: float, fx1: float, fy1: float) -> list[list[list[float]]]:
@@ -166,9 +203,9 @@ def wait_all(url: str, ids: list[str], timeout: float) -> dict[str, str]:
     return status
 
 
-def throughput(workers: int, n_jobs: int, damage: Any, tmp: Path) -> dict[str, Any]:
-    data = tmp / f"tp-{workers}"
-    server = Server(workers, data)
+def throughput(workers: int, n_jobs: int, damage: Any, tmp: Path, mode: str) -> dict[str, Any]:
+    data = tmp / f"tp-{mode}-{workers}"
+    server = Server(workers, data, mode)
     try:
         raster = upload(server.url)
         body = {"inputs": job_inputs(raster, damage, light=False)}
@@ -180,7 +217,7 @@ def throughput(workers: int, n_jobs: int, damage: Any, tmp: Path) -> dict[str, A
     finally:
         server.stop()
     ok = sum(s == "successful" for s in status.values())
-    return {"workers": workers, "jobs": n_jobs, "successful": ok, "elapsed_s": elapsed,
+    return {"mode": mode, "workers": workers, "jobs": n_jobs, "successful": ok, "elapsed_s": elapsed,
             "per_minute": ok / elapsed * 60}  # fmt: skip
 
 
@@ -228,8 +265,8 @@ async def _poll(url: str, ids: list[str], seconds: float, clients: int) -> tuple
     return latencies, errors
 
 
-def load(workers: int, n: int, clients: int, poll_s: float, damage: Any, tmp: Path) -> dict[str, Any]:
-    server = Server(workers, tmp / "load")
+def load(workers: int, n: int, clients: int, poll_s: float, damage: Any, tmp: Path, mode: str) -> dict[str, Any]:
+    server = Server(workers, tmp / f"load-{mode}", mode)
     try:
         raster = upload(server.url)
         body = {"inputs": job_inputs(raster, damage, light=True)}
@@ -246,6 +283,7 @@ def load(workers: int, n: int, clients: int, poll_s: float, damage: Any, tmp: Pa
     final = [s for j, s in status.items() if j in set(ids) and s in TERMINAL]
     lost = n - len(set(ids) & set(listed_ids)) + (len(ids) - len(final))
     return {
+        "mode": mode,
         "workers": workers,
         "clients": clients,
         "submissions": n,
@@ -264,41 +302,58 @@ def load(workers: int, n: int, clients: int, poll_s: float, damage: Any, tmp: Pa
     }
 
 
-def _tp_row(t: dict[str, Any]) -> str:
-    return f"| {t['workers']} | {t['jobs']} | {t['successful']} | {t['elapsed_s']:.1f} | {t['per_minute']:.1f} |"
+MODE_TEXT = {
+    "embedded": "embedded (SQLite + local worker pool)",
+    "distributed": "distributed (PostgreSQL + Redis/Celery, one `ergosar worker` process per worker)",
+}
 
 
-def render(tp: list[dict[str, Any]], ld: dict[str, Any], damage_kb: float) -> str:
+def render(tp: list[dict[str, Any]], loads: list[dict[str, Any]], damage_kb: float) -> str:
     cores = len(os.sched_getaffinity(0))
     lines = [
         "# Service benchmark",
         "",
-        f"Embedded mode (SQLite + local worker pool) on 127.0.0.1, {cores} cores; real Atlanta chip (900x900) and "
-        f"its 43 building footprints ({damage_kb:.0f} kB inline) as damage; heterogeneous team (2 UAV + 1 UGV).",
+        f"`ergosar serve` on 127.0.0.1, {cores} cores, load average {os.getloadavg()[0]:.1f} at the end; the real "
+        f"Atlanta chip (900x900) and its 43 building footprints ({damage_kb:.0f} kB inline) as damage; "
+        "heterogeneous team (2 UAV + 1 UGV). Modes: " + "; ".join(MODE_TEXT[m] for m in dict.fromkeys(
+            [t["mode"] for t in tp] + [ld["mode"] for ld in loads])) + ".",
         "",
         "## Latency with the workers busy planning",
         "",
-        "| what | clients | requests | p50 (ms) | p99 (ms) | target p99 | errors |",
-        "|---|---:|---:|---:|---:|---:|---:|",
-        f"| status polling `GET /jobs/{{id}}` | {ld['clients']} | {ld['polls']} | {ld['poll_p50_ms']:.1f} | "
-        f"{ld['poll_p99_ms']:.1f} | 50 | {ld['poll_errors']} |",
-        f"| job submission `POST /processes/plan-search/execution` | {ld['clients']} | {ld['submissions']} | "
-        f"{ld['submit_p50_ms']:.1f} | {ld['submit_p99_ms']:.1f} | 300 | {ld['submit_errors']} |",
+        "| mode | what | clients | requests | p50 (ms) | p99 (ms) | target p99 | errors |",
+        "|---|---|---:|---:|---:|---:|---:|---:|",
+    ]  # fmt: skip
+    for ld in loads:
+        lines += [
+            f"| {ld['mode']} | status polling `GET /jobs/{{id}}` | {ld['clients']} | {ld['polls']} | "
+            f"{ld['poll_p50_ms']:.1f} | {ld['poll_p99_ms']:.1f} | 50 | {ld['poll_errors']} |",
+            f"| {ld['mode']} | job submission `POST /processes/plan-search/execution` | {ld['clients']} | "
+            f"{ld['submissions']} | {ld['submit_p50_ms']:.1f} | {ld['submit_p99_ms']:.1f} | 300 | "
+            f"{ld['submit_errors']} |",
+        ]  # fmt: skip
+    lines += [
         "",
         "## Throughput (standard job: grid 32, 61 samples, 3 robots, with the single_random baseline)",
         "",
-        "| workers | jobs | successful | wall (s) | jobs / minute |",
-        "|---:|---:|---:|---:|---:|",
-        *[_tp_row(t) for t in tp],
+        "| mode | workers | jobs | successful | wall (s) | jobs / minute |",
+        "|---|---:|---:|---:|---:|---:|",
+        *[
+            f"| {t['mode']} | {t['workers']} | {t['jobs']} | {t['successful']} | {t['elapsed_s']:.1f} | "
+            f"{t['per_minute']:.1f} |"
+            for t in tp
+        ],
         "",
         "## Nothing lost",
         "",
-        "| submitted | accepted | successful | failed | lost | listed twice |",
-        "|---:|---:|---:|---:|---:|---:|",
-        f"| {ld['submissions']} | {ld['accepted']} | {ld['successful']} | {ld['failed']} | {ld['lost']} | "
-        f"{ld['duplicates']} |",
+        "| mode | submitted | accepted | successful | failed | lost | listed twice |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+        *[
+            f"| {ld['mode']} | {ld['submissions']} | {ld['accepted']} | {ld['successful']} | {ld['failed']} | "
+            f"{ld['lost']} | {ld['duplicates']} |"
+            for ld in loads
+        ],
         "",
-    ]  # fmt: skip
+    ]
     return "\n".join(lines)
 
 
@@ -310,21 +365,26 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--poll-seconds", type=float, default=15.0)
     parser.add_argument("--jobs", type=int, default=8, help="jobs per worker count in the throughput run")
     parser.add_argument("--workers", default="1,2", help="worker counts for the throughput run")
+    parser.add_argument(
+        "--mode", choices=["embedded", "distributed", "both"], default="embedded",
+        help="distributed needs PostgreSQL (ERGOSAR_BENCH_PG_URL) and Redis (ERGOSAR_BENCH_REDIS_URL)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
+    modes = ["embedded", "distributed"] if args.mode == "both" else [args.mode]
     damage = json.loads(DAMAGE.read_text())
     tmp = Path(tempfile.mkdtemp(prefix="ergosar-bench-"))
     try:
         counts = [int(w) for w in args.workers.split(",") if w]
-        tp = [throughput(w, args.jobs, damage, tmp) for w in counts]
-        ld = load(max(counts), args.submissions, args.clients, args.poll_seconds, damage, tmp)
+        tp = [throughput(w, args.jobs, damage, tmp, mode) for mode in modes for w in counts]
+        loads = [load(max(counts), args.submissions, args.clients, args.poll_seconds, damage, tmp, m) for m in modes]
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    table = render(tp, ld, DAMAGE.stat().st_size / 1024)
+    table = render(tp, loads, DAMAGE.stat().st_size / 1024)
     print(table)
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(table + "\n", encoding="utf-8")
-    return 0 if ld["lost"] == 0 and ld["duplicates"] == 0 else 1
+    return 0 if all(ld["lost"] == 0 and ld["duplicates"] == 0 for ld in loads) else 1
 
 
 if __name__ == "__main__":

@@ -137,16 +137,9 @@ def job_inputs(raster: dict[str, Any], damage: Any, light: bool) -> dict[str, An
              "geometry": {"type": "Polygon", "coordinates": lonlat_box(b, 0.75, 0.1, 0.95, 0.3)}},
         ],
     }  # fmt: skip
-    options: dict[str, Any] = {
-        "planning_grid": 32,
-        "n_coefficients": 6,
-        "max_iterations": 30,
-        "screen_iterations": 10,
-        "screen_budget": 8,
-        "refine_top": 1,
-        "levels": 1,
-    }
-    horizon = 60
+    # the standard job: the planner's default screening and levels, fewer iterations (several seconds)
+    options: dict[str, Any] = {"planning_grid": 32, "n_coefficients": 8, "max_iterations": 60}
+    horizon = 100
     if light:
         options = {
             "planning_grid": 16,
@@ -333,7 +326,7 @@ def render(tp: list[dict[str, Any]], loads: list[dict[str, Any]], damage_kb: flo
         ]  # fmt: skip
     lines += [
         "",
-        "## Throughput (standard job: grid 32, 61 samples, 3 robots, with the single_random baseline)",
+        "## Throughput (standard job: grid 32, K = 8, 101 samples, 3 robots, default screening, + single_random)",
         "",
         "| mode | workers | jobs | successful | wall (s) | jobs / minute |",
         "|---|---:|---:|---:|---:|---:|",
@@ -363,7 +356,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--clients", type=int, default=32)
     parser.add_argument("--submissions", type=int, default=500)
     parser.add_argument("--poll-seconds", type=float, default=15.0)
-    parser.add_argument("--jobs", type=int, default=8, help="jobs per worker count in the throughput run")
+    parser.add_argument("--jobs", type=int, default=6, help="jobs per worker count in the throughput run")
     parser.add_argument("--workers", default="1,2", help="worker counts for the throughput run")
     parser.add_argument(
         "--mode", choices=["embedded", "distributed", "both"], default="embedded",

@@ -41,8 +41,8 @@ class Settings(BaseSettings):
     max_request_bytes: int = Field(
         default=64 * 1024**2, ge=1024, description="largest JSON request body (inline damage included)"
     )
-    raster_max_pixels: int = Field(
-        default=4_000_000_000, ge=1, description="width x height x bands budget of an uploaded raster"
+    raster_max_pixels: int | None = Field(
+        default=None, ge=1, description="width x height budget of an uploaded raster; default geo's (2e9)"
     )
     api_keys: Annotated[list[str], NoDecode] = Field(
         default_factory=list, description="comma-separated API keys; empty = no authentication"

@@ -253,6 +253,10 @@ class Program:
         self.boundary_weight = boundary_weight
         self.fixed_coeffs = np.zeros_like(target) if fixed_coeffs is None else fixed_coeffs
         self.margin = 0.005 * min(basis.width, basis.height)
+        # E scales as 1 / (W H) (h_k carries sqrt(W H)): the optimiser minimises E * W * H, which does not
+        # depend on the domain's unit, so tolerances and the penalty weight mean the same on a unit square
+        # and on a 500 m site
+        self.scale = basis.width * basis.height
         self.n_robots = sum(b.n for b in blocks)
         self._offsets: list[int] = []
         off = 0
@@ -319,7 +323,7 @@ class Program:
 
     # ---- objective -------------------------------------------------------------------------------
     def __call__(self, x: Array) -> tuple[float, Array]:
-        """Objective (metric plus diff-drive domain penalty) and its gradient."""
+        """Objective ``E * W * H`` (scale-free) plus the diff-drive domain penalty, and its gradient."""
         basis = self.basis
         grad = np.zeros_like(x)
         caches = []
@@ -340,8 +344,8 @@ class Program:
             c += b.weight * (cx @ cy.T) * (inv_t / basis.h)
             caches.append((p, s, pos, cache_t, cos_t, sin_t, npts))
         diff = c - self.target
-        value = float(np.sum(basis.lam * diff * diff))
-        gc = 2.0 * basis.lam * diff
+        value = self.scale * float(np.sum(basis.lam * diff * diff))
+        gc = (2.0 * self.scale) * basis.lam * diff
         pen_total = 0.0
         for i, b in enumerate(self.blocks):
             p, s, pos, cache_t, cos_t, sin_t, npts = caches[i]

@@ -253,3 +253,34 @@ def test_single_random_without_a_common_point_uses_the_nearest_allowed_point(het
     ugv_took_nearest = np.allclose(ugv1, nearest_point_in(region, uav), atol=1e-12)
     uav_took_nearest = np.allclose(uav, cands[np.argmin(np.linalg.norm(cands - ugv1, axis=1))], atol=1e-12)
     assert ugv_took_nearest or uav_took_nearest
+
+
+@pytest.mark.parametrize("motion", ["integrator", "diff_drive"])
+def test_planning_does_not_depend_on_the_length_unit(motion: str) -> None:
+    """A site in metres plans like the same site on a unit square (the metric scales as 1 / (W H))."""
+
+    def scaled(k: float) -> ProblemSpec:
+        doc = small_problem(method="multi_optimized")
+        doc["domain"] = {"width": 1.0 * k, "height": 1.0 * k}
+        g = doc["information_map"]["gmm"]
+        doc["information_map"]["gmm"] = {
+            "weights": g["weights"],
+            "means": [[m[0] * k, m[1] * k] for m in g["means"]],
+            "covariances": [[[c * k * k for c in row] for row in cov] for cov in g["covariances"]],
+        }
+        t = doc["team"][0]
+        t["motion"] = (
+            {"model": "integrator", "max_speed": 0.02 * k}
+            if motion == "integrator"
+            else {"model": "diff_drive", "max_speed": 0.02 * k, "max_curvature": 10.0 / k}
+        )
+        t["start_candidates"] = [[x * k, y * k] for x, y in t["start_candidates"]]
+        return ProblemSpec.model_validate(doc)
+
+    unit = plan(scaled(1.0))
+    site = plan(scaled(400.0))
+    assert site.success and unit.success
+    assert site.ergodic_metric * 400.0**2 == pytest.approx(unit.ergodic_metric, rel=1e-3)
+    np.testing.assert_allclose(site.starts / 400.0, unit.starts, atol=1e-9)
+    for a, b in zip(site.trajectories, unit.trajectories, strict=True):
+        np.testing.assert_allclose(a.positions / 400.0, b.positions, atol=1e-3)

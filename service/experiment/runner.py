@@ -41,6 +41,7 @@ def run_task(task: Task) -> dict[str, Any]:
         "run": task.run,
         "method": task.method,
         "planner": task.planner,
+        "planned_as": str(task.problem.get("method", task.method)),
     }
     if task.kind == "exhaustive":
         row["assignment"] = task.assignment
@@ -176,6 +177,28 @@ def run_tasks(
     return [r for r in rows if r is not None]
 
 
+def code_version() -> dict[str, Any]:
+    """The git commit of the checkout and whether ``planner`` / ``geo`` have uncommitted changes."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[2]
+    try:
+        head = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True, timeout=10
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "planner", "geo"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=10,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return {"commit": None, "planner_geo_dirty": None}
+    return {"commit": head, "planner_geo_dirty": bool(dirty)}
+
+
 def build_tasks(
     suites: Sequence[str],
     teams: Sequence[str],
@@ -254,6 +277,7 @@ def run_experiment(
         json.dumps(
             {
                 "settings": settings.to_dict(),
+                "code": code_version(),
                 "suites": list(suites),
                 "teams": list(teams),
                 "maps": maps,

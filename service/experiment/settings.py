@@ -68,6 +68,9 @@ class ExperimentSettings:
     real_site_units : bool
         Plan real-world maps in site units (lengths divided by the site's long side; default True), see
         :func:`service.experiment.real.rescale_problem`.
+    own_single_random : bool
+        For one-type teams, draw the ``single_random`` start here (uniform over every start place) and plan
+        it as method ``fixed`` (default True); see :func:`service.experiment.suites.protocol_tasks`.
     exhaustive_maps : int
         Homogeneous synthetic maps on which ``multi_optimized`` is compared with an exhaustive
         enumeration of start multisets (candidate points only; default 10, 0 to skip).
@@ -81,6 +84,7 @@ class ExperimentSettings:
     solver: dict[str, Any] = field(default_factory=_default_solver)
     real_grid: int = 96
     real_site_units: bool = True
+    own_single_random: bool = True
     exhaustive_maps: int = 10
     seed: int = 0
 

@@ -72,6 +72,42 @@ def planner_modes(team: str) -> tuple[str, ...]:
     return ("spectral", "auto") if team == "heterogeneous" else ("spectral",)
 
 
+def _in_polygon(x: float, y: float, ring: Sequence[Sequence[float]]) -> bool:
+    """Even-odd rule point-in-polygon test."""
+    inside = False
+    n = len(ring)
+    for i in range(n):
+        (x1, y1), (x2, y2) = ring[i], ring[(i + 1) % n]
+        if (y1 > y) != (y2 > y) and x < x1 + (y - y1) * (x2 - x1) / (y2 - y1):
+            inside = not inside
+    return inside
+
+
+def single_random_start(team: Mapping[str, Any], seed: int) -> list[float]:
+    """The paper's "one random start for all" for a one-type team: a uniformly chosen start place.
+
+    A place is a candidate point or a start region, each as likely; inside a region the point is uniform
+    (rejection sampling in its bounding box). Seeded by ``(seed, 104729, 1)``.
+    """
+    import numpy as np
+
+    rng = np.random.default_rng([seed, 104729, 1])
+    places: list[Any] = [("point", p) for p in team.get("start_candidates", [])]
+    places += [("region", r) for r in team.get("start_regions", [])]
+    if not places:
+        raise ValueError("the team has no start candidates or regions")
+    kind, place = places[int(rng.integers(len(places)))]
+    if kind == "point":
+        return [float(place[0]), float(place[1])]
+    xs = [v[0] for v in place]
+    ys = [v[1] for v in place]
+    for _ in range(10_000):
+        x, y = float(rng.uniform(min(xs), max(xs))), float(rng.uniform(min(ys), max(ys)))
+        if _in_polygon(x, y, place):
+            return [x, y]
+    return [float(np.mean(xs)), float(np.mean(ys))]
+
+
 def protocol_tasks(
     suite: str,
     team: str,
@@ -94,12 +130,23 @@ def protocol_tasks(
         Solver options.
     methods : sequence of str
         Methods to compare.
+
+    Notes
+    -----
+    For one-type teams, ``single_random`` is planned as method ``fixed`` at the start drawn by
+    :func:`single_random_start` (uniform over all start places, regions included): the planner's own
+    ``single_random`` only draws among candidate points when the team has any (planner commit 33ba066,
+    meant for heterogeneous teams), which would make the baseline depend on how many isolated points a map
+    has.
     """
     tasks = []
     for (mi, (name, doc)), run, method in itertools.product(enumerate(maps), range(runs), methods):
         for planner in planner_modes(team):
             problem = dict(doc)
             problem.update(method=method, seed=run, options=solver_options(settings, planner))
+            if method == "single_random" and len(doc["team"]) == 1 and settings.own_single_random:
+                start = single_random_start(doc["team"][0], run)
+                problem.update(method="fixed", starts=[start] * int(doc["team"][0]["count"]))
             tasks.append(Task(suite, team, mi, name, run, method, planner, problem, keep_paths=(mi == 0 and run == 0)))
     return tasks
 

@@ -31,6 +31,7 @@ RUN_COLUMNS: tuple[str, ...] = (
     "run",
     "method",
     "planner",
+    "planned_as",
     "ergodic_metric",
     "ergodic_metric_unit",
     "coverage_25",
@@ -262,7 +263,7 @@ def table_lines(table: Sequence[Mapping[str, Any]]) -> list[list[str]]:
         "cov@50%",
         "cov@100%",
         "time to detect (s)",
-        "auto planner: metric",
+        "auto (joint) planner: metric",
         "auto: improvement",
     ]
     lines = [header]

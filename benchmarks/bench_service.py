@@ -53,7 +53,7 @@ class Server:
     """``ergosar serve`` on a free port; in distributed mode also ``workers`` x ``ergosar worker`` (one job each)
     on a fresh PostgreSQL database and a fresh Celery queue."""
 
-    def __init__(self, workers: int, data_dir: Path, mode: str = "embedded") -> None:
+    def __init__(self, workers: int, data_dir: Path, mode: str = "embedded", api_workers: int = 1) -> None:
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         self.mode = mode
@@ -83,7 +83,9 @@ class Server:
         if mode == "distributed":
             for i in range(workers):
                 self.procs.append(self._spawn(["worker", "--concurrency", "1", "--hostname", f"bench{i}@%h"], env))
-        self.api = self._spawn(["serve", "--port", str(self.port), "--log-level", "warning"], env)
+        self.api = self._spawn(
+            ["serve", "--port", str(self.port), "--log-level", "warning", "--api-workers", str(api_workers)], env
+        )
         self.procs.append(self.api)
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
@@ -258,8 +260,10 @@ async def _poll(url: str, ids: list[str], seconds: float, clients: int) -> tuple
     return latencies, errors
 
 
-def load(workers: int, n: int, clients: int, poll_s: float, damage: Any, tmp: Path, mode: str) -> dict[str, Any]:
-    server = Server(workers, tmp / f"load-{mode}", mode)
+def load(
+    workers: int, n: int, clients: int, poll_s: float, damage: Any, tmp: Path, mode: str, api_workers: int = 1
+) -> dict[str, Any]:
+    server = Server(workers, tmp / f"load-{mode}", mode, api_workers)
     try:
         raster = upload(server.url)
         body = {"inputs": job_inputs(raster, damage, light=True)}
@@ -278,6 +282,7 @@ def load(workers: int, n: int, clients: int, poll_s: float, damage: Any, tmp: Pa
     return {
         "mode": mode,
         "workers": workers,
+        "api_workers": api_workers,
         "clients": clients,
         "submissions": n,
         "accepted": len(ids),
@@ -313,14 +318,16 @@ def render(tp: list[dict[str, Any]], loads: list[dict[str, Any]], damage_kb: flo
         "",
         "## Latency with the workers busy planning",
         "",
-        "| mode | what | clients | requests | p50 (ms) | p99 (ms) | target p99 | errors |",
-        "|---|---|---:|---:|---:|---:|---:|---:|",
+        "| mode | API processes | what | clients | requests | p50 (ms) | p99 (ms) | target p99 | errors |",
+        "|---|---:|---|---:|---:|---:|---:|---:|---:|",
     ]  # fmt: skip
     for ld in loads:
         lines += [
-            f"| {ld['mode']} | status polling `GET /jobs/{{id}}` | {ld['clients']} | {ld['polls']} | "
+            f"| {ld['mode']} | {ld['api_workers']} | status polling `GET /jobs/{{id}}` | {ld['clients']} | "
+            f"{ld['polls']} | "
             f"{ld['poll_p50_ms']:.1f} | {ld['poll_p99_ms']:.1f} | 50 | {ld['poll_errors']} |",
-            f"| {ld['mode']} | job submission `POST /processes/plan-search/execution` | {ld['clients']} | "
+            f"| {ld['mode']} | {ld['api_workers']} | job submission `POST /processes/plan-search/execution` | "
+            f"{ld['clients']} | "
             f"{ld['submissions']} | {ld['submit_p50_ms']:.1f} | {ld['submit_p99_ms']:.1f} | 300 | "
             f"{ld['submit_errors']} |",
         ]  # fmt: skip
@@ -358,6 +365,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--poll-seconds", type=float, default=15.0)
     parser.add_argument("--jobs", type=int, default=6, help="jobs per worker count in the throughput run")
     parser.add_argument("--workers", default="1,2", help="worker counts for the throughput run")
+    parser.add_argument("--api-workers", type=int, default=1, help="HTTP server processes in the load run")
     parser.add_argument(
         "--mode", choices=["embedded", "distributed", "both"], default="embedded",
         help="distributed needs PostgreSQL (ERGOSAR_BENCH_PG_URL) and Redis (ERGOSAR_BENCH_REDIS_URL)",
@@ -369,7 +377,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         counts = [int(w) for w in args.workers.split(",") if w]
         tp = [throughput(w, args.jobs, damage, tmp, mode) for mode in modes for w in counts]
-        loads = [load(max(counts), args.submissions, args.clients, args.poll_seconds, damage, tmp, m) for m in modes]
+        loads = [
+            load(max(counts), args.submissions, args.clients, args.poll_seconds, damage, tmp, m, args.api_workers)
+            for m in modes
+        ]
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     table = render(tp, loads, DAMAGE.stat().st_size / 1024)

@@ -85,3 +85,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_request_bytes, exempt=("/rasters",))
     install_openapi(app)
     return app
+
+
+def app_from_env() -> FastAPI:
+    """App factory for ``uvicorn --factory`` (one per API process): settings from the environment."""
+    return create_app(get_settings())

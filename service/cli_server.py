@@ -16,6 +16,9 @@ def register(subparsers: Any) -> None:
     serve.add_argument("--host", default="127.0.0.1")
     serve.add_argument("--port", type=int, default=8000)
     serve.add_argument("--log-level", default="info", choices=["critical", "error", "warning", "info", "debug"])
+    serve.add_argument(
+        "--api-workers", type=int, default=None, help="HTTP server processes (default ERGOSAR_API_WORKERS, 1)"
+    )
     serve.set_defaults(func=_serve)
 
     worker = subparsers.add_parser("worker", help="run a Celery worker (distributed mode, ERGOSAR_BROKER_URL)")
@@ -32,8 +35,38 @@ def _serve(args: argparse.Namespace) -> int:
     from service.settings import get_settings
 
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    app = create_app(get_settings())
-    uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level, timeout_graceful_shutdown=15)
+    settings = get_settings()
+    processes = args.api_workers or settings.api_workers
+    common: dict[str, Any] = {"host": args.host, "port": args.port, "log_level": args.log_level}
+    if processes == 1:
+        uvicorn.run(create_app(settings), timeout_graceful_shutdown=15, **common)
+        return 0
+    return _serve_multiprocess(settings, processes, common)
+
+
+def _serve_multiprocess(settings: Any, processes: int, common: dict[str, Any]) -> int:
+    """Several uvicorn processes; in embedded mode this process owns the one local worker pool."""
+    import uvicorn
+
+    from service.artifacts import ArtifactStore
+    from service.dispatch import LocalDispatcher
+    from service.store import JobStore
+
+    pool = None
+    if not settings.distributed:
+        settings.data_dir.mkdir(parents=True, exist_ok=True)
+        store = JobStore(settings.sqlalchemy_url, schema=settings.database_schema)
+        store.create_tables()
+        store.dispose()
+        ArtifactStore(settings.data_dir).ensure()
+        pool = LocalDispatcher(settings.model_copy(update={"idle_poll_s": min(settings.idle_poll_s, 0.25)}))
+        pool.start()
+        os.environ["ERGOSAR_EXTERNAL_POOL"] = "1"
+    try:
+        uvicorn.run("service.app:app_from_env", factory=True, workers=processes, **common)
+    finally:
+        if pool is not None:
+            pool.stop()
     return 0
 
 

@@ -238,8 +238,40 @@ class CeleryDispatcher:
             return False
 
 
+class ExternalPoolDispatcher:
+    """Embedded mode with several API processes: the local pool runs in the parent ``ergosar serve``.
+
+    The workers find new jobs in the store on their own (they poll), so there is nothing to send.
+    """
+
+    mode = "embedded"
+
+    def __init__(self, settings: Settings) -> None:
+        self.settings = settings
+
+    @property
+    def worker_count(self) -> int:
+        """Number of worker processes of the parent's pool."""
+        return self.settings.worker_count
+
+    def start(self) -> None:
+        """Nothing to start: the parent owns the pool."""
+
+    def stop(self) -> None:
+        """Nothing to stop."""
+
+    def submit(self, job_id: str) -> None:
+        """Nothing to do: an idle worker finds the job within ``idle_poll_s``."""
+
+    def healthy(self) -> bool:
+        """True while the parent (the pool's supervisor) is alive."""
+        return os.getppid() != 1
+
+
 def make_dispatcher(settings: Settings, store: Any) -> Dispatcher:
     """Return the dispatcher for these settings (Celery when a broker URL is set)."""
     if settings.distributed:
         return CeleryDispatcher(settings, store)
+    if settings.external_pool:
+        return ExternalPoolDispatcher(settings)
     return LocalDispatcher(settings)

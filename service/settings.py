@@ -34,6 +34,10 @@ class Settings(BaseSettings):
     broker_url: str | None = Field(default=None, description="redis://... to dispatch through Celery")
     celery_queue: str = Field(default="ergosar", min_length=1, description="Celery queue the jobs go to")
     workers: int | None = Field(default=None, ge=1, le=256, description="local worker processes; default cores")
+    api_workers: int = Field(default=1, ge=1, le=64, description="HTTP server processes of `ergosar serve`")
+    external_pool: bool = Field(
+        default=False, description="internal: the local workers belong to the parent `ergosar serve` process"
+    )
     worker_nice: int = Field(
         default=10, ge=0, le=19, description="niceness of job processes: the API stays responsive under load"
     )

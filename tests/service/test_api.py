@@ -274,3 +274,16 @@ def test_api_keys(tmp_path: Path) -> None:
             wait_status(one, job["jobID"], {"successful"}, 20)
     finally:
         srv.stop()
+
+
+def test_several_api_processes_share_one_worker_pool(tmp_path: Path) -> None:
+    env = base_env({"ERGOSAR_DATA_DIR": str(tmp_path / "data"), "ERGOSAR_WORKERS": "1", "ERGOSAR_API_WORKERS": "2"})
+    srv = Server(env, tmp_path).start()
+    try:
+        with srv.client() as c:
+            assert c.get("/health").json()["status"] == "ok"
+            ids = [_execute(c, "sleep", {"seconds": 0.2}).json()["jobID"] for _ in range(4)]
+            for job_id in ids:  # any API process sees every job; the one pool runs them
+                assert wait_status(c, job_id, {"successful"}, 30)["attempts"] == 1
+    finally:
+        srv.stop()

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 from pydantic import BaseModel, ValidationError
 
 from service.errors import (
+    NO_SUCH_RASTER,
     PLANNING_FAILED,
     ServiceError,
     invalid_field,
@@ -188,7 +189,9 @@ def _scene_options(options: Any, settings: Settings | None = None) -> Any:
 def _raster_path(ctx: JobContext, ref: Any) -> Path:
     path = ctx.artifacts.raster_path(ref.raster_id)
     if not path.exists():
-        raise FileNotFoundError("the orthomosaic raster was deleted before the job ran")
+        raise ServiceError(
+            422, NO_SUCH_RASTER, "No such raster", "the orthomosaic raster was deleted before the job ran"
+        )
     return path
 
 

@@ -287,3 +287,15 @@ def test_several_api_processes_share_one_worker_pool(tmp_path: Path) -> None:
                 assert wait_status(c, job_id, {"successful"}, 30)["attempts"] == 1
     finally:
         srv.stop()
+
+
+def test_raster_deleted_before_the_job_ran(client: httpx.Client) -> None:
+    raster = upload(client, ORTHOPHOTO)
+    blocker = _execute(client, "sleep", {"seconds": 60}).json()  # the only worker is busy
+    wait_status(client, blocker["jobID"], {"running"}, 20)
+    job = _execute(client, "plan-search", scene_inputs(raster["bounds_wgs84"], f"/rasters/{raster['id']}")).json()
+    assert client.delete(f"/rasters/{raster['id']}").status_code == 204
+    client.delete(f"/jobs/{blocker['jobID']}")
+    done = wait_status(client, job["jobID"], {"failed", "successful"}, 30)
+    assert done["status"] == "failed" and done["error"]["status"] == 422, done
+    assert done["error"]["type"].endswith("no-such-raster")

@@ -58,6 +58,7 @@ class Server:
         self.url = f"http://127.0.0.1:{self.port}"
         self.mode = mode
         self.database: str | None = None
+        self.queue: str | None = None
         env = {k: v for k, v in os.environ.items() if not k.startswith("ERGOSAR_")}
         env.update(
             ERGOSAR_DATA_DIR=str(data_dir),
@@ -77,6 +78,7 @@ class Server:
                 ERGOSAR_BROKER_URL=REDIS_URL,
                 ERGOSAR_CELERY_QUEUE=f"ergosar-bench-{uuid.uuid4().hex[:8]}",
             )
+            self.queue = env["ERGOSAR_CELERY_QUEUE"]
         data_dir.mkdir(parents=True, exist_ok=True)
         self.log = (data_dir.parent / f"{mode}-{workers}-{self.port}.log").open("ab")
         self.procs: list[subprocess.Popen[bytes]] = []
@@ -120,6 +122,11 @@ class Server:
 
             with psycopg.connect(PG_ADMIN_URL, autocommit=True) as conn:
                 conn.execute(f'DROP DATABASE IF EXISTS "{self.database}" WITH (FORCE)')
+        if self.queue is not None:
+            import redis
+
+            with redis.Redis.from_url(REDIS_URL) as r:
+                r.delete(self.queue, f"_kombu.binding.{self.queue}", f"_kombu.binding_permanent.{self.queue}")
 
 
 def lonlat_box(b: list[float], fx0: float, fy0: float, fx1: float, fy1: float) -> list[list[list[float]]]:

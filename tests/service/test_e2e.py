@@ -101,6 +101,12 @@ def deployment(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPath
     dep = Deployment(request.param, wd, base_env(extra), key).start()
     yield dep
     dep.stop()
+    if request.param == "distributed":
+        import redis
+
+        queue = extra["ERGOSAR_CELERY_QUEUE"]
+        with redis.Redis.from_url(extra["ERGOSAR_BROKER_URL"]) as r:
+            r.delete(queue, f"_kombu.binding.{queue}", f"_kombu.binding_permanent.{queue}")
 
 
 @pytest.fixture(scope="module")

@@ -38,6 +38,11 @@ def register(sub: Any) -> None:
     p.add_argument("--no-exhaustive", action="store_true", help="skip the exhaustive-enumeration gap")
     p.add_argument("--no-figures", action="store_true", help="do not write PNG figures")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--retabulate",
+        action="store_true",
+        help="do not plan: recompute summary.csv, table.md and figures from the runs.csv in --out",
+    )
     p.set_defaults(func=run)
 
 
@@ -63,29 +68,37 @@ def run(args: argparse.Namespace) -> int:
     if args.maps is not None and args.maps < 1 or args.runs < 1 or args.jobs < 1:
         print("ergosar experiment: --maps, --runs and --jobs must be at least 1", file=sys.stderr)
         return 2
-    if "real" in suites and not available():
-        print(
-            "ergosar experiment: the real-world suite needs ../shared/data/real and experiments/real/*.geojson",
-            file=sys.stderr,
+    if args.retabulate:
+        from service.experiment.runner import retabulate
+
+        if not (args.out / "runs.csv").is_file():
+            print(f"ergosar experiment: {args.out / 'runs.csv'}: no such file", file=sys.stderr)
+            return 2
+        res = retabulate(args.out, figures=not args.no_figures)
+    else:
+        if "real" in suites and not available():
+            print(
+                "ergosar experiment: the real-world suite needs ../shared/data/real and experiments/real/*.geojson",
+                file=sys.stderr,
+            )
+            return 2
+        settings = ExperimentSettings()
+        if args.horizon is not None:
+            settings = replace(settings, horizon_steps=args.horizon)
+        if args.iterations is not None:
+            settings = replace(settings, solver={**settings.solver, "max_iterations": args.iterations})
+        res = run_experiment(
+            args.out,
+            suites=suites,
+            teams=teams,
+            settings=settings,
+            maps=args.maps,
+            runs=args.runs,
+            jobs=args.jobs,
+            exhaustive=not args.no_exhaustive,
+            figures=not args.no_figures,
+            progress=not args.no_progress and sys.stderr.isatty(),
         )
-        return 2
-    settings = ExperimentSettings()
-    if args.horizon is not None:
-        settings = replace(settings, horizon_steps=args.horizon)
-    if args.iterations is not None:
-        settings = replace(settings, solver={**settings.solver, "max_iterations": args.iterations})
-    res = run_experiment(
-        args.out,
-        suites=suites,
-        teams=teams,
-        settings=settings,
-        maps=args.maps,
-        runs=args.runs,
-        jobs=args.jobs,
-        exhaustive=not args.no_exhaustive,
-        figures=not args.no_figures,
-        progress=not args.no_progress and sys.stderr.isatty(),
-    )
     show_table(res["table"], res["gap"], Console())
     for t in targets(res["table"]):
         ok = "met" if t["met_improvement"] else f"missed by {t['paper_pct'] - t['improvement_pct']:.1f} points"

@@ -197,9 +197,11 @@ def rescale_problem(doc: Mapping[str, Any], length: float) -> dict[str, Any]:
 
     The ergodic metric of a plan is invariant under this change once multiplied by the domain's area (see
     :mod:`service.experiment.tables`), and so are coverage and time to detect. The real suite plans in
-    site units (the long side is 1) because the planner's L-BFGS stopping tolerances are absolute
-    (``gtol=1e-12``, ``ftol=1e-13`` in :meth:`planner.trajectory.Program.optimize`): in metres the metric
-    of a 500 m - 2.7 km site is 1e-7 - 1e-9 and the optimiser stops after a fraction of its iterations.
+    site units (the long side is 1): before planner commit 49da6c8 the L-BFGS stopping tolerances were
+    absolute (``gtol=1e-12``, ``ftol=1e-13``), so in metres, where the metric of a 500 m - 2.7 km site is
+    1e-7 - 1e-9, the optimiser stopped after a fraction of its iterations (measured: 143 of 450 iterations,
+    a metric 170 times too high on Alexandria). Since 49da6c8 the planner optimises ``E * W * H`` and
+    both ways agree; site units are kept so the results do not depend on that.
     """
     out: dict[str, Any] = json.loads(json.dumps(doc))
     k = 1.0 / length

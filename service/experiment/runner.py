@@ -297,3 +297,30 @@ def run_experiment(
 
         written += fig.write_figures(out, prot_rows, paths_doc, table)
     return {"rows": prot_rows, "exhaustive": ex_rows, "table": table, "gap": gap, "wall_s": wall, "paths": written}
+
+
+def retabulate(out: Path, *, figures: bool = True) -> dict[str, Any]:
+    """Recompute ``summary.csv``, ``table.md`` (and the figures) from the ``runs.csv`` already in ``out``.
+
+    Returns the same keys as :func:`run_experiment` (``wall_s`` from ``settings.json`` when present).
+    """
+    from service.experiment import tables
+
+    rows = tables.read_runs(out / "runs.csv")
+    ex_path = out / "exhaustive.csv"
+    ex_rows = tables.read_runs(ex_path) if ex_path.is_file() else []
+    table = tables.improvement_table(rows)
+    gap = tables.exhaustive_gap(ex_rows) if ex_rows else []
+    written = [tables.write_summary(out / "summary.csv", table)]
+    meta_path = out / "settings.json"
+    meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
+    wall = float(meta.get("wall_s", math.nan))
+    md = tables.format_markdown(table, gap, wall_s=wall, n_tasks=meta.get("tasks"), jobs=meta.get("jobs"))
+    (out / "table.md").write_text(md)
+    written.append(out / "table.md")
+    paths_path = out / "paths.json"
+    if figures and paths_path.is_file():
+        from service.experiment import figures as fig
+
+        written += fig.write_figures(out, rows, json.loads(paths_path.read_text()), table)
+    return {"rows": rows, "exhaustive": ex_rows, "table": table, "gap": gap, "wall_s": wall, "paths": written}

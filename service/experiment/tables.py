@@ -59,13 +59,18 @@ SUMMARY_COLUMNS: tuple[str, ...] = (
     "improvement_pct",
     "improvement_se",
     "paper_pct",
+    "median_paired_pct",
+    "win_rate",
     "coverage_25",
     "coverage_50",
     "coverage_100",
     "time_to_detect_s",
     "wall_s",
 )
-"""Columns of ``summary.csv`` (one row a suite / team / planner / method)."""
+"""Columns of ``summary.csv`` (one row a suite / team / planner / method). Besides the ratio-of-means
+improvement and its standard error: ``median_paired_pct``, ``100 * (1 - median(E_m / E_base))`` over the
+(map, run) pairs (robust to the heavy tail of the random baselines), and ``win_rate``, the share of pairs
+where the method beats ``single_random``."""
 
 _FLOATS = {
     "ergodic_metric",
@@ -179,6 +184,14 @@ def improvement_table(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]
                 )
             else:
                 imp, imp_se = math.nan, math.nan
+            med, win = math.nan, math.nan
+            if common:
+                a = np.array([float(runs[k]["ergodic_metric_unit"]) for k in common])
+                b = np.array([float(base[k]["ergodic_metric_unit"]) for k in common])
+                ok = np.isfinite(a) & np.isfinite(b) & (b > 0)
+                if ok.any():
+                    med = float(100.0 * (1.0 - np.median(a[ok] / b[ok])))
+                    win = float(np.mean(a[ok] < b[ok]))
             row: dict[str, Any] = {
                 "suite": suite,
                 "team": team,
@@ -190,6 +203,8 @@ def improvement_table(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]
                 "improvement_pct": imp,
                 "improvement_se": imp_se,
                 "paper_pct": PAPER_IMPROVEMENTS.get((team, suite, m), 0.0 if m == BASELINE else math.nan),
+                "median_paired_pct": med,
+                "win_rate": win,
             }
             for col in ("coverage_25", "coverage_50", "coverage_100", "time_to_detect_s", "wall_s"):
                 row[col] = _mean_se(np.array([float(runs[k][col]) for k in keys]))[0]
@@ -260,6 +275,8 @@ def table_lines(table: Sequence[Mapping[str, Any]]) -> list[list[str]]:
         "ergodic metric (mean ± se)",
         "improvement",
         "paper",
+        "median paired",
+        "wins",
         "cov@50%",
         "cov@100%",
         "time to detect (s)",
@@ -281,6 +298,8 @@ def table_lines(table: Sequence[Mapping[str, Any]]) -> list[list[str]]:
                 f"{r['ergodic_mean']:.3e} ± {r['ergodic_se']:.1e}",
                 _pct(float(r["improvement_pct"]), float(r["improvement_se"])),
                 _pct(float(r["paper_pct"])),
+                _pct(float(r["median_paired_pct"])),
+                f"{r['win_rate']:.0%}" if math.isfinite(float(r["win_rate"])) else "–",
                 f"{r['coverage_50']:.3f}",
                 f"{r['coverage_100']:.3f}",
                 f"{r['time_to_detect_s']:.1f}",

@@ -75,6 +75,12 @@ def test_tiny_synthetic_suite_end_to_end(tmp_path: Path) -> None:
         assert (tmp_path / name).stat().st_size > 1000
     assert "improvement" in (tmp_path / "table.md").read_text()
     assert json.loads((tmp_path / "settings.json").read_text())["runs"] == 1
+    # the tables can be recomputed from the CSV alone
+    from service.cli import main
+
+    (tmp_path / "summary.csv").unlink()
+    assert main(["experiment", "--retabulate", "--no-figures", "--out", str(tmp_path)]) == 0
+    assert len(_csv(tmp_path / "summary.csv")) == 4 + 8
 
 
 def test_cli_parallel_two_workers(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

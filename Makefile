@@ -8,7 +8,7 @@ export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: install run test lint format pytest bench bench-planner bench-geo bench-service bench-experiment openapi clean
+.PHONY: install run test test-container lint format pytest bench bench-planner bench-geo bench-service bench-experiment openapi clean
 
 install: $(VENV)/.installed
 
@@ -25,6 +25,10 @@ test: install lint pytest
 
 pytest: install
 	$(PY) -m pytest
+
+# builds the image with podman from a local Debian base (see ../shared/docs/container-testing.md)
+test-container: install
+	ERGOSAR_TEST_CONTAINER=1 $(PY) -m pytest -m container tests/service/test_container.py
 
 lint: install
 	$(VENV)/bin/ruff check planner geo service tests benchmarks

@@ -273,9 +273,9 @@ def test_fixed_starts_in_lon_lat(deployment: Deployment, raster: dict[str, Any])
     assert np.allclose(got, starts, atol=1e-6)
 
 
+# embedded only: in distributed mode the API runs no jobs (Celery's warm shutdown covers the workers)
+@pytest.mark.parametrize("deployment", ["embedded"], indirect=True)
 def test_graceful_restart_hands_the_running_job_back(deployment: Deployment) -> None:
-    if deployment.mode != "embedded":
-        pytest.skip("in distributed mode the API runs no jobs; Celery's warm shutdown covers the workers")
     with deployment.client() as c:
         job = _execute(c, {"seconds": 30}, process="sleep")
         wait_status(c, job["jobID"], {"running"}, 30)

@@ -1,0 +1,24 @@
+"""Suite-wide rules.
+
+In CI (``CI=true``) a skipped test is a failure: every test here needs only what CI provides (the shared
+data, PostgreSQL and Redis on this machine), so a skip there would hide a missing install step or a
+service that did not start. The container-image tests are not skipped but deselected (marker
+``container``, run by ``make test-container``).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Generator
+
+import pytest
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]) -> Generator[None, None, None]:
+    outcome = yield
+    report = outcome.get_result()  # type: ignore[attr-defined]
+    if os.environ.get("CI", "").lower() in ("1", "true", "yes") and report.skipped and "container" not in item.keywords:
+        reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else str(report.longrepr)
+        report.outcome = "failed"
+        report.longrepr = f"skipped in CI, where nothing may be skipped: {reason}"

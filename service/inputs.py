@@ -153,6 +153,12 @@ class PlanOptions(_Model):
     smoothing_m: float | None = Field(default=None, ge=0, description="Gaussian smoothing of the map, metres")
     background_weight: float | None = Field(default=None, ge=0, description="weight everywhere on the footprint")
     label_property: str | None = Field(default=None, max_length=64, description="damage label property name")
+    nodata_fill_value: float | None = Field(
+        default=None,
+        description="pixel value of a painted collar around the imagery (e.g. 255 for white corners) treated as "
+        "'no imagery' where it touches the raster's border; for mosaics whose alpha or nodata does not mask it",
+    )
+    nodata_fill_tolerance: float | None = Field(default=None, ge=0, description="tolerance on nodata_fill_value")
     n_coefficients: int = Field(default=10, ge=2, le=64, description="cosine coefficients per axis")
     max_iterations: int | None = Field(default=None, ge=1, le=100_000)
     levels: int | None = Field(default=None, ge=1, le=6)

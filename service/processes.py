@@ -180,6 +180,8 @@ def _scene_options(options: Any, settings: Settings | None = None) -> Any:
         "background_weight": options.background_weight,
         "smoothing_m": options.smoothing_m,
         "label_property": options.label_property,
+        "fill_value": options.nodata_fill_value,
+        "fill_tolerance": options.nodata_fill_tolerance,
     }
     if settings is not None:
         wanted["max_pixels"] = settings.raster_max_pixels

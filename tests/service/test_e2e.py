@@ -303,3 +303,27 @@ def test_a_geo_error_fails_the_job_with_its_problem(deployment: Deployment, rast
     assert done["status"] == "failed", done
     assert done["error"]["status"] == 422 and done["error"]["type"].startswith("urn:ergosar:problem:")
     assert done["error"]["detail"] == done["message"] and "Traceback" not in done["message"]
+
+
+@pytest.mark.parametrize("deployment", ["embedded"], indirect=True)
+def test_white_collar_of_the_orthophoto_as_no_imagery(deployment: Deployment, raster: dict[str, Any]) -> None:
+    """The WebODM corners are opaque white: nodata_fill_value=255 takes them out of the footprint."""
+    full = scene_inputs(raster["bounds_wgs84"], f"/rasters/{raster['id']}")
+    base = {k: full[k] for k in ("orthomosaic", "damage", "start_zones")}
+    grids = []
+    with deployment.client() as c:
+        for extra in ({}, {"nodata_fill_value": 255, "nodata_fill_tolerance": 5}):
+            inputs = {**base, "options": {"planning_grid": 32, **extra}}
+            job = _execute(c, inputs, process="information-map")
+            done = wait_status(c, job["jobID"], TERMINAL, 60)
+            assert done["status"] == "successful", done
+            res = c.get(f"/jobs/{job['jobID']}/results").json()
+            path = deployment.workdir / f"map-{len(grids)}.tif"
+            path.write_bytes(c.get(res["information_map"]["href"]).content)
+            with rasterio.open(path) as ds:
+                grids.append(ds.read(1))
+    plain, masked = ((g > 0).mean() for g in grids)
+    # the octagon covers about 78% of the bounding box, the alpha band alone masks a 1-pixel border
+    assert plain > 0.95 and 0.70 < masked < 0.85
+    corner = grids[1][:3, :3]
+    assert float(corner.max()) == 0.0

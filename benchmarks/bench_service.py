@@ -223,17 +223,32 @@ def throughput(workers: int, n_jobs: int, damage: Any, tmp: Path, mode: str) -> 
             "per_minute": ok / elapsed * 60}  # fmt: skip
 
 
-async def _submit_all(url: str, body: dict[str, Any], n: int, clients: int) -> tuple[list[float], list[str], int]:
+async def _pace(next_tick: float, interval: float) -> float:
+    """Sleep until ``next_tick`` (open-loop pacing); returns the following tick. ``interval`` 0: flat out."""
+    if interval <= 0:
+        return next_tick
+    delay = next_tick - time.monotonic()
+    if delay > 0:
+        await asyncio.sleep(delay)
+    return max(next_tick + interval, time.monotonic())
+
+
+async def _submit_all(
+    url: str, body: dict[str, Any], n: int, clients: int, interval: float = 0.0, key: str = "bench"
+) -> tuple[list[float], list[str], int]:
     latencies: list[float] = []
     ids: list[str] = []
     errors = 0
     counter = iter(range(n))
+    rng = random.Random(1)
 
     async def client_loop(c: httpx.AsyncClient) -> None:
         nonlocal errors
+        tick = time.monotonic() + rng.uniform(0, interval)
         for i in counter:
+            tick = await _pace(tick, interval)
             t = time.perf_counter()
-            r = await c.post("/processes/plan-search/execution", json=body, headers={"Idempotency-Key": f"bench-{i}"})
+            r = await c.post("/processes/plan-search/execution", json=body, headers={"Idempotency-Key": f"{key}-{i}"})
             latencies.append(time.perf_counter() - t)
             if r.status_code == 201:
                 ids.append(r.json()["jobID"])
@@ -246,7 +261,9 @@ async def _submit_all(url: str, body: dict[str, Any], n: int, clients: int) -> t
     return latencies, ids, errors
 
 
-async def _poll(url: str, ids: list[str], seconds: float, clients: int) -> tuple[list[float], int]:
+async def _poll(
+    url: str, ids: list[str], seconds: float, clients: int, interval: float = 0.0
+) -> tuple[list[float], int]:
     latencies: list[float] = []
     errors = 0
     stop = time.monotonic() + seconds
@@ -254,7 +271,9 @@ async def _poll(url: str, ids: list[str], seconds: float, clients: int) -> tuple
 
     async def client_loop(c: httpx.AsyncClient) -> None:
         nonlocal errors
+        tick = time.monotonic() + rng.uniform(0, interval)
         while time.monotonic() < stop:
+            tick = await _pace(tick, interval)
             t = time.perf_counter()
             r = await c.get(f"/jobs/{rng.choice(ids)}")
             latencies.append(time.perf_counter() - t)
@@ -268,8 +287,20 @@ async def _poll(url: str, ids: list[str], seconds: float, clients: int) -> tuple
 
 
 def load(
-    workers: int, n: int, clients: int, poll_s: float, damage: Any, tmp: Path, mode: str, api_workers: int = 1
+    workers: int,
+    n: int,
+    clients: int,
+    poll_s: float,
+    damage: Any,
+    tmp: Path,
+    mode: str,
+    api_workers: int = 1,
+    poll_interval: float = 0.25,
+    submit_interval: float = 1.0,
 ) -> dict[str, Any]:
+    """Latency under load, flat out (closed loop: each client sends its next request at once, so latency is
+    clients / throughput) and paced (open loop: each client every ``*_interval`` seconds, as pollers do);
+    half of the ``n`` submissions each way."""
     server = Server(workers, tmp / f"load-{mode}", mode, api_workers)
     try:
         raster = upload(server.url)
@@ -277,8 +308,13 @@ def load(
         # the workers are busy planning before the measurement starts
         warm = [httpx.post(server.url + "/processes/plan-search/execution", json={"inputs": job_inputs(
             raster, damage, light=False)}, timeout=60).json()["jobID"] for _ in range(2 * workers)]  # fmt: skip
-        sub_lat, ids, sub_err = asyncio.run(_submit_all(server.url, body, n, clients))
+        sub_lat, ids, sub_err = asyncio.run(_submit_all(server.url, body, n // 2, clients, key="flat"))
+        psub_lat, pids, psub_err = asyncio.run(
+            _submit_all(server.url, body, n - n // 2, clients, submit_interval, key="paced")
+        )
+        ids = ids + pids
         poll_lat, poll_err = asyncio.run(_poll(server.url, ids, poll_s, clients))
+        ppoll_lat, ppoll_err = asyncio.run(_poll(server.url, ids, poll_s, clients, poll_interval))
         status = wait_all(server.url, ids + warm, timeout=max(600, 3 * n))
         listed = httpx.get(server.url + "/jobs", params={"limit": 1000}, timeout=60).json()
     finally:
@@ -294,12 +330,23 @@ def load(
         "submissions": n,
         "accepted": len(ids),
         "submit_errors": sub_err,
+        "submits_flat": len(sub_lat),
         "submit_p50_ms": 1000 * float(np.percentile(sub_lat, 50)),
         "submit_p99_ms": 1000 * float(np.percentile(sub_lat, 99)),
+        "psubmit_errors": psub_err,
+        "submits_paced": len(psub_lat),
+        "psubmit_p50_ms": 1000 * float(np.percentile(psub_lat, 50)),
+        "psubmit_p99_ms": 1000 * float(np.percentile(psub_lat, 99)),
+        "submit_interval": submit_interval,
         "polls": len(poll_lat),
         "poll_errors": poll_err,
         "poll_p50_ms": 1000 * float(np.percentile(poll_lat, 50)),
         "poll_p99_ms": 1000 * float(np.percentile(poll_lat, 99)),
+        "ppolls": len(ppoll_lat),
+        "ppoll_errors": ppoll_err,
+        "ppoll_p50_ms": 1000 * float(np.percentile(ppoll_lat, 50)),
+        "ppoll_p99_ms": 1000 * float(np.percentile(ppoll_lat, 99)),
+        "poll_interval": poll_interval,
         "successful": sum(s == "successful" for j, s in status.items() if j in set(ids)),
         "failed": sum(s == "failed" for j, s in status.items() if j in set(ids)),
         "lost": lost,
@@ -330,14 +377,24 @@ def render(tp: list[dict[str, Any]], loads: list[dict[str, Any]], damage_kb: flo
     ]  # fmt: skip
     for ld in loads:
         lines += [
-            f"| {ld['mode']} | {ld['api_workers']} | status polling `GET /jobs/{{id}}` | {ld['clients']} | "
-            f"{ld['polls']} | "
-            f"{ld['poll_p50_ms']:.1f} | {ld['poll_p99_ms']:.1f} | 50 | {ld['poll_errors']} |",
-            f"| {ld['mode']} | {ld['api_workers']} | job submission `POST /processes/plan-search/execution` | "
-            f"{ld['clients']} | "
-            f"{ld['submissions']} | {ld['submit_p50_ms']:.1f} | {ld['submit_p99_ms']:.1f} | 300 | "
+            f"| {ld['mode']} | {ld['api_workers']} | status polling `GET /jobs/{{id}}`, flat out | {ld['clients']} | "
+            f"{ld['polls']} | {ld['poll_p50_ms']:.1f} | {ld['poll_p99_ms']:.1f} | 50 | {ld['poll_errors']} |",
+            f"| {ld['mode']} | {ld['api_workers']} | status polling, each client every {ld['poll_interval']} s | "
+            f"{ld['clients']} | {ld['ppolls']} | {ld['ppoll_p50_ms']:.1f} | {ld['ppoll_p99_ms']:.1f} | 50 | "
+            f"{ld['ppoll_errors']} |",
+            f"| {ld['mode']} | {ld['api_workers']} | job submission `POST .../execution`, flat out | "
+            f"{ld['clients']} | {ld['submits_flat']} | {ld['submit_p50_ms']:.1f} | {ld['submit_p99_ms']:.1f} | 300 | "
             f"{ld['submit_errors']} |",
-        ]  # fmt: skip
+            f"| {ld['mode']} | {ld['api_workers']} | job submission, each client every {ld['submit_interval']} s | "
+            f"{ld['clients']} | {ld['submits_paced']} | {ld['psubmit_p50_ms']:.1f} | {ld['psubmit_p99_ms']:.1f} | "
+            f"300 | {ld['psubmit_errors']} |",
+        ]
+    lines += [
+        "",
+        "Flat out, every client sends its next request as soon as the last one is answered: the server is "
+        "saturated and latency is about clients / throughput (a throughput measure). Paced, each client "
+        "polls or submits at a fixed interval (open loop), as a GIS client or script polling a job does.",
+    ]
     lines += [
         "",
         "## Throughput (standard job: grid 32, K = 8, 101 samples, 3 robots, default screening, + single_random)",
@@ -370,6 +427,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--clients", type=int, default=32)
     parser.add_argument("--submissions", type=int, default=500)
     parser.add_argument("--poll-seconds", type=float, default=15.0)
+    parser.add_argument("--poll-interval", type=float, default=0.25, help="seconds between a paced client's polls")
+    parser.add_argument("--submit-interval", type=float, default=1.0, help="seconds between paced submissions")
     parser.add_argument("--jobs", type=int, default=6, help="jobs per worker count in the throughput run")
     parser.add_argument("--workers", default="1,2", help="worker counts for the throughput run")
     parser.add_argument("--api-workers", type=int, default=1, help="HTTP server processes in the load run")
@@ -385,7 +444,18 @@ def main(argv: list[str] | None = None) -> int:
         counts = [int(w) for w in args.workers.split(",") if w]
         tp = [throughput(w, args.jobs, damage, tmp, mode) for mode in modes for w in counts]
         loads = [
-            load(max(counts), args.submissions, args.clients, args.poll_seconds, damage, tmp, m, args.api_workers)
+            load(
+                max(counts),
+                args.submissions,
+                args.clients,
+                args.poll_seconds,
+                damage,
+                tmp,
+                m,
+                args.api_workers,
+                args.poll_interval,
+                args.submit_interval,
+            )
             for m in modes
         ]
     finally:

@@ -753,6 +753,7 @@ def plan(
             planner_mode,
             timings,
             runner.screened,
+            domain_area=problem.basis.width * problem.basis.height,
         )
     # diff-drive robots outside the domain: raise the penalty and continue
     for k in range(len(sols)):
@@ -814,6 +815,7 @@ def plan(
         planner_mode,
         timings,
         runner.screened,
+        domain_area=problem.basis.width * problem.basis.height,
     )
 
 

@@ -86,6 +86,14 @@ class PlanResult:
     timings: dict[str, float] = field(default_factory=dict)
     screened: int = 0
     info: dict[str, Any] = field(default_factory=dict)
+    domain_area: float = 1.0
+
+    @property
+    def ergodic_metric_normalized(self) -> float:
+        """``ergodic_metric * W * H``: the metric of the same plan scaled to the unit square (E scales as
+        ``1 / (W H)``), comparable across sites of different sizes and units.
+        """
+        return self.ergodic_metric * self.domain_area
 
     @property
     def nit(self) -> int:
@@ -109,6 +117,7 @@ class PlanResult:
             "message": self.message,
             "ergodic_metric": num(self.ergodic_metric),
             "ergodic_metric_point": num(self.ergodic_metric_point),
+            "ergodic_metric_normalized": num(self.ergodic_metric_normalized),
             "iterations": self.iterations,
             "wall_s": round(self.wall_s, 4),
             "planner": self.planner,

@@ -209,7 +209,8 @@ def run_plan_site(args: argparse.Namespace) -> int:
         return _fail("plan-site", f"unknown --export format(s) {sorted(unknown)}; use qgc, kml, gpx, gpkg")
     _exports(out, wanted, scene, spec, result, args.altitude_m)
     print(
-        f"ergosar plan-site: {result.status}, ergodic metric {result.ergodic_metric:.4e} -> "
+        f"ergosar plan-site: {result.status}, ergodic metric {result.ergodic_metric:.4e} "
+        f"(normalised {result.ergodic_metric_normalized:.4e}) -> "
         f"{out / 'trajectories.geojson'}",
         file=sys.stderr,
     )

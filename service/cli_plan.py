@@ -89,7 +89,8 @@ def run(args: argparse.Namespace) -> int:
     else:
         args.output.write_text(text)
         print(
-            f"{result.method}: {result.status}, ergodic metric {result.ergodic_metric:.4e}, "
+            f"{result.method}: {result.status}, ergodic metric {result.ergodic_metric:.4e} "
+            f"(normalised {result.ergodic_metric_normalized:.4e}), "
             f"{result.iterations} iterations, {result.wall_s:.2f} s -> {args.output}",
             file=sys.stderr,
         )

@@ -163,6 +163,10 @@ _METRICS_SCHEMA = {
     "properties": {
         "ergodic_metric": {"type": "number"},
         "ergodic_metric_single_random": {"type": ["number", "null"]},
+        "ergodic_metric_normalized": {
+            "type": "number",
+            "description": "ergodic_metric x width x height (m^2): the same plan's metric on the unit square",
+        },
         "coverage": {"type": "object", "description": "planner.evaluate_plan: coverage over time"},
     },
 }
@@ -290,6 +294,7 @@ def _run_plan_search(ctx: JobContext, inputs: PlanSearchInputs) -> dict[str, Any
         "metrics": {
             "ergodic_metric": float(result.ergodic_metric),
             "ergodic_metric_single_random": metric_random,
+            "ergodic_metric_normalized": float(result.ergodic_metric_normalized),
             "coverage": to_jsonable(coverage),
         },
         "plan": {

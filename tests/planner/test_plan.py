@@ -284,3 +284,19 @@ def test_planning_does_not_depend_on_the_length_unit(motion: str) -> None:
     np.testing.assert_allclose(site.starts / 400.0, unit.starts, atol=1e-9)
     for a, b in zip(site.trajectories, unit.trajectories, strict=True):
         np.testing.assert_allclose(a.positions / 400.0, b.positions, atol=1e-3)
+
+
+def test_normalized_metric_is_the_unit_square_metric(small: dict[str, Any]) -> None:
+    doc = small_problem()
+    doc["domain"] = {"width": 2.0, "height": 0.5}
+    doc["information_map"] = {"grid": [[1.0, 2.0], [3.0, 4.0]]}
+    doc["team"][0]["start_candidates"] = [[0.1, 0.1], [1.9, 0.4]]
+    result = plan(_spec(doc))
+    assert result.ergodic_metric_normalized == pytest.approx(result.ergodic_metric * 1.0)
+    assert result.to_dict()["ergodic_metric_normalized"] == pytest.approx(result.ergodic_metric)
+    doc["domain"] = {"width": 200.0, "height": 50.0}
+    doc["team"][0]["start_candidates"] = [[10.0, 10.0], [190.0, 40.0]]
+    doc["team"][0]["motion"]["max_speed"] = 2.0
+    big = plan(_spec(doc))
+    assert big.ergodic_metric_normalized == pytest.approx(result.ergodic_metric_normalized, rel=1e-3)
+    assert big.ergodic_metric == pytest.approx(result.ergodic_metric / 1e4, rel=1e-3)

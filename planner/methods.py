@@ -369,7 +369,9 @@ def _random_seats(problem: Problem, rng: np.random.Generator, single: bool) -> l
     common = [
         (ti, pl)
         for ti, pl in union
-        if pl.point is not None and all(any(q.contains(pl.point, tol) for q in t.places) for t in problem.types)
+        if len(problem.types) > 1
+        and pl.point is not None
+        and all(any(q.contains(pl.point, tol) for q in t.places) for t in problem.types)
     ]
     pool = common or union
     ti0, pl0 = pool[int(rng.integers(len(pool)))]

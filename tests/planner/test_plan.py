@@ -300,3 +300,12 @@ def test_normalized_metric_is_the_unit_square_metric(small: dict[str, Any]) -> N
     big = plan(_spec(doc))
     assert big.ergodic_metric_normalized == pytest.approx(result.ergodic_metric_normalized, rel=1e-3)
     assert big.ergodic_metric == pytest.approx(result.ergodic_metric / 1e4, rel=1e-3)
+
+
+def test_single_random_of_one_type_draws_regions_as_well_as_points() -> None:
+    doc = small_problem(method="single_random")
+    doc["team"][0]["start_candidates"] = [[0.05, 0.05]]
+    doc["team"][0]["start_regions"] = [[[0.6, 0.6], [0.9, 0.6], [0.9, 0.9], [0.6, 0.9]]]
+    doc["options"] = {**doc["options"], "max_iterations": 5, "levels": 1}
+    kinds = {plan(_spec(doc, seed=s)).trajectories[0].start_ref["kind"] for s in range(12)}
+    assert kinds == {"candidate", "region"}

@@ -1,8 +1,8 @@
 """Reduced start-location experiment (``make bench-experiment``): all four suites, fewer maps and runs.
 
-Same problem sizes and solver settings as the full protocol (``ergosar experiment``), with 4 maps x 2 runs
-per suite (the real suite: its first 4 sites) and the exhaustive gap on 3 maps; about 3-4 minutes on
-2 cores. Writes runs.csv, summary.csv, table.md and the figures to ``--out`` and prints the table.
+Same problem sizes and solver settings as the full protocol (``ergosar experiment``), with 6 maps x 3 runs
+per suite (the real suite: its 4 sites) and the exhaustive gap on 5 maps. Writes runs.csv, summary.csv,
+table.md and the figures to ``--out`` and prints the table.
 """
 
 from __future__ import annotations
@@ -25,9 +25,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", type=Path, default=Path("bench-results/experiment"))
     ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--maps", type=int, default=4)
-    ap.add_argument("--runs", type=int, default=2)
-    ap.add_argument("--exhaustive-maps", type=int, default=3)
+    ap.add_argument("--maps", type=int, default=6)
+    ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--exhaustive-maps", type=int, default=5)
     args = ap.parse_args(argv)
     settings = replace(ExperimentSettings(), exhaustive_maps=args.exhaustive_maps)
     suites = ["synthetic", "real"] if available() else ["synthetic"]

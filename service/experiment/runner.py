@@ -29,7 +29,8 @@ _PATH_POINTS = 150
 def run_task(task: Task) -> dict[str, Any]:
     """Plan and evaluate one task; returns its row (and ``paths`` when ``task.keep_paths``).
 
-    Planner errors do not stop the experiment: the row then has status ``error`` and NaN metrics.
+    Errors do not stop the experiment: the row then has status ``error``, NaN metrics and the error in
+    ``message`` (rows with status ``error`` are left out of the means, see :mod:`.tables`).
     """
     from planner import PlannerError, ProblemSpec, evaluate_plan, plan
 
@@ -51,7 +52,8 @@ def run_task(task: Task) -> dict[str, Any]:
         result = plan(spec)
         wall = time.perf_counter() - t0
         ev = evaluate_plan(spec, result)
-    except (PlannerError, ValueError) as exc:
+    except Exception as exc:  # noqa: BLE001 - one failed run must not lose the experiment; it is recorded
+        kind = "planner" if isinstance(exc, (PlannerError, ValueError)) else type(exc).__name__
         row.update(
             ergodic_metric=math.nan,
             ergodic_metric_unit=math.nan,
@@ -63,7 +65,7 @@ def run_task(task: Task) -> dict[str, Any]:
             wall_s=time.perf_counter() - t0,
             status="error",
             screened=0,
-            message=str(exc)[:200],
+            message=f"{kind}: {exc}"[:200],
         )
         return row
     area = float(spec.domain.width * spec.domain.height)

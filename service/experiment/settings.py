@@ -38,11 +38,11 @@ DEFAULT_MAPS: dict[tuple[str, str], int] = {
 
 def _default_solver() -> dict[str, Any]:
     return {
-        "max_iterations": 150,
-        "levels": 2,
-        "screen_iterations": 40,
-        "screen_budget": 40,
-        "refine_top": 2,
+        "max_iterations": 250,
+        "levels": 3,
+        "screen_iterations": 60,
+        "screen_budget": 60,
+        "refine_top": 3,
         "region_samples": 4,
     }
 
@@ -60,9 +60,9 @@ class ExperimentSettings:
     n_coefficients : int
         Cosine coefficients per axis, K (default 10).
     solver : dict
-        :class:`planner.spec.SolverOptions` fields (default: 150 L-BFGS iterations on 2 time levels,
-        40 screened start assignments of 40 coarse iterations each, the best 2 optimised in full, 4
-        screening points per start region).
+        :class:`planner.spec.SolverOptions` fields (default: 250 L-BFGS iterations at the finest of 3
+        time levels, 60 screened start assignments of 60 coarse iterations each, the best 3 optimised in
+        full, 4 screening points per start region).
     real_grid : int
         Planning cells on the long side of a real-world map (default 96).
     real_site_units : bool
@@ -70,7 +70,8 @@ class ExperimentSettings:
         :func:`service.experiment.real.rescale_problem`.
     own_single_random : bool
         For one-type teams, draw the ``single_random`` start here (uniform over every start place) and plan
-        it as method ``fixed`` (default True); see :func:`service.experiment.suites.protocol_tasks`.
+        it as method ``fixed`` (default False: the planner's own ``single_random``, which draws from the
+        same distribution since planner commit 87efba6); see :func:`service.experiment.suites.protocol_tasks`.
     exhaustive_maps : int
         Homogeneous synthetic maps on which ``multi_optimized`` is compared with an exhaustive
         enumeration of start multisets (candidate points only; default 10, 0 to skip).
@@ -84,7 +85,7 @@ class ExperimentSettings:
     solver: dict[str, Any] = field(default_factory=_default_solver)
     real_grid: int = 96
     real_site_units: bool = True
-    own_single_random: bool = True
+    own_single_random: bool = False
     exhaustive_maps: int = 10
     seed: int = 0
 

@@ -133,11 +133,10 @@ def protocol_tasks(
 
     Notes
     -----
-    For one-type teams, ``single_random`` is planned as method ``fixed`` at the start drawn by
-    :func:`single_random_start` (uniform over all start places, regions included): the planner's own
-    ``single_random`` only draws among candidate points when the team has any (planner commit 33ba066,
-    meant for heterogeneous teams), which would make the baseline depend on how many isolated points a map
-    has.
+    With ``settings.own_single_random``, ``single_random`` of a one-type team is planned as method
+    ``fixed`` at the start drawn by :func:`single_random_start` (uniform over all start places, regions
+    included). Planner commits 33ba066 to 87efba6 drew only among candidate points whenever the team had
+    any, which made the baseline depend on how many isolated points a map has.
     """
     tasks = []
     for (mi, (name, doc)), run, method in itertools.product(enumerate(maps), range(runs), methods):

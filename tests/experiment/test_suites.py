@@ -7,7 +7,7 @@ from service.experiment.suites import _in_polygon, exhaustive_tasks, single_rand
 
 
 def test_task_counts_and_seeds() -> None:
-    s = ExperimentSettings(horizon_steps=40)
+    s = ExperimentSettings(horizon_steps=40, own_single_random=True)
     hom = synthetic_tasks("homogeneous", 2, 3, s)
     assert len(hom) == 2 * 3 * 4
     het = synthetic_tasks("heterogeneous", 1, 2, s)
@@ -16,6 +16,8 @@ def test_task_counts_and_seeds() -> None:
     sr = [t for t in hom if t.method == "single_random"]
     assert all(t.problem["method"] == "fixed" and len(set(map(tuple, t.problem["starts"]))) == 1 for t in sr)
     assert all(t.problem["method"] == "single_random" for t in het if t.method == "single_random")
+    plain = synthetic_tasks("homogeneous", 1, 1, ExperimentSettings(horizon_steps=40))
+    assert {t.problem["method"] for t in plain} == {t.method for t in plain}
     ex = exhaustive_tasks(1, s)
     assert ex[0].method == "multi_optimized" and all(t.method == "fixed" for t in ex[1:])
 

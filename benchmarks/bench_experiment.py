@@ -1,8 +1,8 @@
 """Reduced start-location experiment (``make bench-experiment``): all four suites, fewer maps and runs.
 
 Same problem sizes and solver settings as the full protocol (``ergosar experiment``), with 6 maps x 3 runs
-per suite (the real suite: its 4 sites) and the exhaustive gap on 5 maps. Writes runs.csv, summary.csv,
-table.md and the figures to ``--out`` and prints the table.
+per suite (the real suite: its 4 sites) and the exhaustive gap on 5 maps: 460 runs, 178 s measured on
+2 cores. Writes runs.csv, summary.csv, table.md and the figures to ``--out`` and prints the table.
 """
 
 from __future__ import annotations

@@ -76,6 +76,7 @@ def _lahaina_zones() -> list[tuple[str, list[str], Any, str]]:
 
 
 def main() -> None:
+    """Write every site's zone file next to this script."""
     sites: dict[str, tuple[str, list[tuple[str, list[str], Any, str]]]] = {
         s: (crs, [(n, t, box(*r), w) for n, t, r, w in zs]) for s, (crs, zs) in ZONES.items()
     }
@@ -95,7 +96,7 @@ def main() -> None:
             )
         path = HERE / f"{site}_zones.geojson"
         path.write_text(json.dumps({"type": "FeatureCollection", "features": feats}, indent=1) + "\n")
-        print(path)
+        print(path)  # noqa: T201 - a script: say what it wrote
 
 
 if __name__ == "__main__":

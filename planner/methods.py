@@ -104,6 +104,7 @@ class _Solution:
     x: Array
     seats: list[_Seat]
     block_types: list[int]
+    hit_limit: bool = False
 
 
 @dataclass
@@ -120,10 +121,11 @@ class _Job:
     x: Array | None = None
     prog: Program | None = None
     metric: float = math.inf
+    hit_limit: bool = False
 
     def solution(self) -> _Solution:
         assert self.prog is not None and self.x is not None
-        return _Solution(self.metric, self.prog, self.x, self.seats, self.block_types)
+        return _Solution(self.metric, self.prog, self.x, self.seats, self.block_types, self.hit_limit)
 
 
 def spectral_targets(problem: Problem) -> list[Array]:
@@ -243,6 +245,7 @@ class _Runner:
         if res.nonfinite or not math.isfinite(res.metric):
             self.nonfinite = True
         job.x, job.prog, job.metric = res.x, prog, res.metric
+        job.hit_limit = res.status == 1  # L-BFGS-B stopped by max_iterations, not by its tolerances
         return res.metric
 
     def solve(
@@ -768,7 +771,7 @@ def plan(
             prog = sol.program
             prog.boundary_weight = weight
             res = prog.optimize(sol.x, max(20, runner.opts.max_iterations // 4))
-            sol = _Solution(res.metric, prog, res.x, sol.seats, sol.block_types)
+            sol = _Solution(res.metric, prog, res.x, sol.seats, sol.block_types, sol.hit_limit or res.status == 1)
         sols[k] = sol
     pos: dict[int, tuple[Array, Array]] = {}
     refs: dict[int, dict[str, object]] = {}
@@ -795,7 +798,9 @@ def plan(
     if runner.nonfinite:
         problems.append("the objective became non-finite during optimisation (numerical failure)")
     ok = math.isfinite(team) and not problems
-    status = "converged" if ok else "failed"
+    # converged: the finest level stopped on L-BFGS-B's tolerances; max_iterations: it ran out of
+    # iterations first (a valid plan that more iterations may still improve)
+    status = ("max_iterations" if any(sol.hit_limit for sol in sols) else "converged") if ok else "failed"
     message = how + ("" if ok else "; " + "; ".join(problems))
     wall = time.perf_counter() - t_start
     timings["total_s"] = wall

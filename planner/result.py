@@ -12,6 +12,8 @@ from numpy.typing import NDArray
 Array = NDArray[np.float64]
 
 STATUSES: tuple[str, ...] = ("converged", "max_iterations", "cancelled", "failed")
+"""``converged``: L-BFGS-B met its tolerances at the finest level; ``max_iterations``: a valid plan, stopped by
+the iteration limit; ``cancelled``: the callback stopped it; ``failed``: a check failed (see ``message``)."""
 
 
 @dataclass(frozen=True)

@@ -309,3 +309,14 @@ def test_single_random_of_one_type_draws_regions_as_well_as_points() -> None:
     doc["options"] = {**doc["options"], "max_iterations": 5, "levels": 1}
     kinds = {plan(_spec(doc, seed=s)).trajectories[0].start_ref["kind"] for s in range(12)}
     assert kinds == {"candidate", "region"}
+
+
+def test_status_says_whether_the_iteration_limit_stopped_the_run() -> None:
+    doc = small_problem(method="fixed", starts=[[0.05, 0.05], [0.95, 0.05]], horizon_steps=30, n_coefficients=4)
+    doc["options"] = {"max_iterations": 3, "levels": 1}
+    short = plan(_spec(doc))
+    assert short.success and short.status == "max_iterations"
+    doc["options"] = {"max_iterations": 20000, "levels": 1}
+    long = plan(_spec(doc))
+    assert long.success and long.status == "converged"
+    assert long.ergodic_metric < short.ergodic_metric

@@ -295,19 +295,21 @@ class Program:
         return np.concatenate(parts) if parts else np.zeros(0)
 
     # ---- rollouts ------------------------------------------------------------------------------
+    def _roll(self, x: Array, i: int) -> tuple[Array, Array, Array, tuple[Array, ...]]:
+        """Block ``i``'s parameters, starts, positions ``(2, n, M+1)`` and the rollout's cache."""
+        b = self.blocks[i]
+        p = self.block_params(x, i)
+        s = self.starts_of(x, i)
+        d = b.step * self.factor
+        if b.motion == "integrator":
+            pos, inv_q = integrator_rollout(p, d, s)
+            return p, s, pos, (inv_q,)
+        pos, cache = diffdrive_rollout(p, d, b.curvature, s)
+        return p, s, pos, cache
+
     def rollout(self, x: Array) -> list[Array]:
         """Positions ``(2, n, M+1)`` of each block (unfolded for integrators)."""
-        out = []
-        for i, b in enumerate(self.blocks):
-            p = self.block_params(x, i)
-            s = self.starts_of(x, i)
-            d = b.step * self.factor
-            if b.motion == "integrator":
-                pos, _ = integrator_rollout(p, d, s)
-            else:
-                pos, _ = diffdrive_rollout(p, d, b.curvature, s)
-            out.append(pos)
-        return out
+        return [self._roll(x, i)[2] for i in range(len(self.blocks))]
 
     def coefficients(self, x: Array) -> Array:
         """Team coefficients ``c_k`` (blocks plus the fixed part) for parameters ``x``."""
@@ -330,14 +332,7 @@ class Program:
         c = self.fixed_coeffs.copy()
         inv_t = 1.0 / (self.m + 1)
         for i, b in enumerate(self.blocks):
-            p = self.block_params(x, i)
-            s = self.starts_of(x, i)
-            d = b.step * self.factor
-            if b.motion == "integrator":
-                pos, cache = integrator_rollout(p, d, s)
-                cache_t: tuple[Array, ...] = (cache,)
-            else:
-                pos, cache_t = diffdrive_rollout(p, d, b.curvature, s)
+            p, s, pos, cache_t = self._roll(x, i)
             cos_t, sin_t = fast_tables(pos, basis.width, basis.height, basis.K)
             npts = cos_t.shape[1] // 2
             cx, cy = cos_t[:, :npts], cos_t[:, npts:]

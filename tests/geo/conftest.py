@@ -8,6 +8,7 @@ pixel (col, row) -> (500000 + col, 4000010 - row): a raster of 10 rows covers y 
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -82,3 +83,11 @@ def square_zones(lonlat_boxes: list[tuple[str, list[str] | None, tuple[float, fl
         ring = [[w, s], [e, s], [e, n], [w, n], [w, s]]
         feats.append({"type": "Feature", "properties": props, "geometry": {"type": "Polygon", "coordinates": [ring]}})
     return {"type": "FeatureCollection", "features": feats}
+
+
+@dataclass
+class PlanStub:
+    """The two members of a ``planner.PlanResult`` that the georeferencing and exports read."""
+
+    trajectories: list[Any]
+    times_s: np.ndarray

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -16,24 +15,9 @@ from pyogrio.raw import read
 import geo
 from geo.export import geopackage_layers, qgc_plans, qgc_wpl, to_gpx, to_kml, waypoints
 from geo.io import write_geopackage, write_text_file
+from planner import Trajectory
 
-from .conftest import EXAMPLES, REAL, requires_shared
-
-
-@dataclass
-class _Traj:
-    type_name: str
-    index: int
-    robot: int
-    positions: np.ndarray
-    start_ref: dict[str, Any]
-
-
-@dataclass
-class _Result:
-    trajectories: list[_Traj]
-    times_s: np.ndarray
-
+from .conftest import EXAMPLES, REAL, PlanStub, requires_shared
 
 TEAM = [
     {"name": "uav", "count": 1, "motion": {"model": "integrator", "max_speed": 2.0}},
@@ -42,7 +26,7 @@ TEAM = [
 
 
 @pytest.fixture(scope="module")
-def plan() -> tuple[geo.Scene, Any, _Result]:
+def plan() -> tuple[geo.Scene, Any, PlanStub]:
     requires_shared()
     zones = json.loads((EXAMPLES / "webodm" / "start_zones.geojson").read_text())
     scene = geo.build_scene(
@@ -55,7 +39,9 @@ def plan() -> tuple[geo.Scene, Any, _Result]:
     t = np.arange(50.0)
     square = np.column_stack([50 + 10 * np.cos(t / 8), 50 + 10 * np.sin(t / 8)])
     line = np.column_stack([40 + 0.5 * t, np.full(50, 60.0)])  # straight: simplifies to 2 waypoints
-    res = _Result([_Traj("uav", 0, 0, square, {"kind": "domain"}), _Traj("ugv", 0, 1, line, {"kind": "domain"})], t)
+    res = PlanStub(
+        [Trajectory("uav", 0, 0, square, {"kind": "domain"}), Trajectory("ugv", 0, 1, line, {"kind": "domain"})], t
+    )
     return scene, spec, res
 
 
@@ -69,7 +55,7 @@ def test_waypoints_keep_ends_and_respect_the_cap() -> None:
     assert list(waypoints(zig, tolerance_m=0, max_waypoints=1000)) == list(range(100))
 
 
-def test_qgc_plan_per_vehicle(plan: tuple[geo.Scene, Any, _Result], tmp_path: Path) -> None:
+def test_qgc_plan_per_vehicle(plan: tuple[geo.Scene, Any, PlanStub], tmp_path: Path) -> None:
     scene, spec, res = plan
     plans = qgc_plans(scene, spec, res, altitude_m=25.0)
     assert sorted(plans) == ["robot-0-uav.plan", "robot-1-ugv.plan"]
@@ -93,7 +79,7 @@ def test_qgc_plan_per_vehicle(plan: tuple[geo.Scene, Any, _Result], tmp_path: Pa
     assert uav["geoFence"] == {"circles": [], "polygons": [], "version": 2}
 
 
-def test_kml_reads_back(plan: tuple[geo.Scene, Any, _Result], tmp_path: Path) -> None:
+def test_kml_reads_back(plan: tuple[geo.Scene, Any, PlanStub], tmp_path: Path) -> None:
     scene, spec, res = plan
     text = to_kml(scene, spec, res)
     p = write_text_file(tmp_path / "plan.kml", text)
@@ -110,7 +96,7 @@ def test_kml_reads_back(plan: tuple[geo.Scene, Any, _Result], tmp_path: Path) ->
         assert info["features"] >= 2
 
 
-def test_gpx_reads_back_through_gdal(plan: tuple[geo.Scene, Any, _Result], tmp_path: Path) -> None:
+def test_gpx_reads_back_through_gdal(plan: tuple[geo.Scene, Any, PlanStub], tmp_path: Path) -> None:
     scene, spec, res = plan
     p = write_text_file(tmp_path / "plan.gpx", to_gpx(scene, spec, res))
     root = ET.parse(p).getroot()
@@ -125,7 +111,7 @@ def test_gpx_reads_back_through_gdal(plan: tuple[geo.Scene, Any, _Result], tmp_p
     assert (first.x, first.y) == pytest.approx(tuple(gj), abs=1e-7)
 
 
-def test_geopackage_layers_in_utm(plan: tuple[geo.Scene, Any, _Result], tmp_path: Path) -> None:
+def test_geopackage_layers_in_utm(plan: tuple[geo.Scene, Any, PlanStub], tmp_path: Path) -> None:
     scene, spec, res = plan
     p = write_geopackage(tmp_path / "plan.gpkg", geopackage_layers(scene, spec, res))
     layers = {name for name, _ in pyogrio.list_layers(p)}
@@ -139,7 +125,7 @@ def test_geopackage_layers_in_utm(plan: tuple[geo.Scene, Any, _Result], tmp_path
     np.testing.assert_allclose(np.asarray(line.coords)[0], scene.georef.domain_to_crs(res.trajectories[0].positions[0]))
 
 
-def test_qgc_wpl_text(plan: tuple[geo.Scene, Any, _Result]) -> None:
+def test_qgc_wpl_text(plan: tuple[geo.Scene, Any, PlanStub]) -> None:
     scene, spec, res = plan
     doc = qgc_plans(scene, spec, res)["robot-0-uav.plan"]
     lines = qgc_wpl(doc).splitlines()

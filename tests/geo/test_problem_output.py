@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pytest
@@ -14,8 +12,9 @@ import shapely
 import geo
 import planner
 from geo.errors import InvalidGeometryError, NoStartZoneError
+from planner import Trajectory
 
-from .conftest import EXAMPLES, REAL, requires_shared
+from .conftest import EXAMPLES, REAL, PlanStub, requires_shared
 
 TEAM = [
     {"name": "uav", "count": 2, "motion": {"model": "integrator", "max_speed": 2.0}},
@@ -119,31 +118,16 @@ def test_plan_is_georeferenced_inside_the_zones(webodm_scene: geo.Scene, method:
     assert [f["properties"]["robot_index"] for f in trajs["features"]] == [0, 1, 2]
 
 
-@dataclass
-class _Traj:
-    type_name: str
-    index: int
-    robot: int
-    positions: np.ndarray
-    start_ref: dict[str, Any]
-
-
-@dataclass
-class _Result:
-    trajectories: list[_Traj]
-    times_s: np.ndarray
-
-
 def test_start_zone_from_start_ref_indices(webodm_scene: geo.Scene) -> None:
     spec = geo.scene_to_problem(webodm_scene, TEAM, method="multi_optimized", horizon_steps=10, dt=2.0, seed=0)
     uav = webodm_scene.candidates["uav"]
     r = uav.regions.index(next(r for r, z in zip(uav.regions, uav.region_zones, strict=True) if z == "junction"))
     start_r = np.asarray(shapely.Polygon(uav.regions[r]).representative_point().coords[0])
     trajs = [
-        _Traj("uav", 0, 0, np.tile(start_r, (10, 1)), {"kind": "region", "index": r}),
-        _Traj("uav", 1, 1, np.tile(uav.points[0], (10, 1)), {"kind": "candidate", "index": 0}),
+        Trajectory("uav", 0, 0, np.tile(start_r, (10, 1)), {"kind": "region", "index": r}),
+        Trajectory("uav", 1, 1, np.tile(uav.points[0], (10, 1)), {"kind": "candidate", "index": 0}),
     ]
-    out = geo.plan_to_geojson(webodm_scene, spec, _Result(trajs, np.arange(10) * 2.0))
+    out = geo.plan_to_geojson(webodm_scene, spec, PlanStub(trajs, np.arange(10) * 2.0))
     props = [f["properties"] for f in out["trajectories"]["features"]]
     assert [p["start_zone"] for p in props] == ["junction", "truck"]
     assert [p["start_kind"] for p in props] == ["region", "candidate"]
@@ -152,7 +136,7 @@ def test_start_zone_from_start_ref_indices(webodm_scene: geo.Scene) -> None:
 
 def test_non_finite_positions_refused(webodm_scene: geo.Scene) -> None:
     spec = geo.scene_to_problem(webodm_scene, TEAM, method="multi_optimized", horizon_steps=10, dt=1.0, seed=0)
-    bad = _Result([_Traj("uav", 0, 0, np.full((10, 2), np.nan), {"kind": "domain"})], np.arange(10.0))
+    bad = PlanStub([Trajectory("uav", 0, 0, np.full((10, 2), np.nan), {"kind": "domain"})], np.arange(10.0))
     with pytest.raises(geo.errors.GeoError, match="non-finite"):
         geo.plan_to_geojson(webodm_scene, spec, bad)
 

@@ -228,8 +228,6 @@ class Program:
         Time factor of this level (1 = finest).
     boundary_weight : float
         Weight of the diff-drive domain penalty.
-    fixed_coeffs : (K, K) array, optional
-        Coefficients of robots not optimised here but part of the team (added to the blocks').
     """
 
     def __init__(
@@ -241,7 +239,6 @@ class Program:
         horizon_steps: int,
         factor: int,
         boundary_weight: float = 50.0,
-        fixed_coeffs: Array | None = None,
     ) -> None:
         self.basis = basis
         self.target = target
@@ -251,7 +248,6 @@ class Program:
         self.factor = factor
         self.m = n_steps(horizon_steps, factor)
         self.boundary_weight = boundary_weight
-        self.fixed_coeffs = np.zeros_like(target) if fixed_coeffs is None else fixed_coeffs
         self.margin = 0.005 * min(basis.width, basis.height)
         # E scales as 1 / (W H) (h_k carries sqrt(W H)): the optimiser minimises E * W * H, which does not
         # depend on the domain's unit, so tolerances and the penalty weight mean the same on a unit square
@@ -312,8 +308,8 @@ class Program:
         return [self._roll(x, i)[2] for i in range(len(self.blocks))]
 
     def coefficients(self, x: Array) -> Array:
-        """Team coefficients ``c_k`` (blocks plus the fixed part) for parameters ``x``."""
-        c = self.fixed_coeffs.copy()
+        """Team coefficients ``c_k`` of the blocks for parameters ``x``."""
+        c = np.zeros_like(self.target)
         for b, pos in zip(self.blocks, self.rollout(x), strict=True):
             flat = pos.reshape(2, -1).T
             c += b.weight * self.basis.coefficients(flat) / (self.m + 1)
@@ -329,7 +325,7 @@ class Program:
         basis = self.basis
         grad = np.zeros_like(x)
         caches = []
-        c = self.fixed_coeffs.copy()
+        c = np.zeros_like(self.target)
         inv_t = 1.0 / (self.m + 1)
         for i, b in enumerate(self.blocks):
             p, s, pos, cache_t = self._roll(x, i)
@@ -440,53 +436,8 @@ class Program:
 
 
 # --------------------------------------------------------------------------------------------------
-# initial paths and level changes
+# level changes
 # --------------------------------------------------------------------------------------------------
-
-
-def initial_params(block: Block, m: int, factor: int, domain: tuple[float, float], centre: Array, seed: int) -> Array:
-    """Initial controls for a block: a wide loop leaving each start toward the information's centre.
-
-    Robots sharing a start leave in fanned-out directions and alternate the turning sense, so a team
-    parked at one point still separates. Deterministic for a given ``seed``.
-    """
-    rng = np.random.default_rng(seed)
-    n = block.n
-    d = block.step * factor
-    w_dom, h_dom = domain
-    out_dirs = np.arctan2(centre[1] - block.starts[:, 1], centre[0] - block.starts[:, 0])
-    # fan robots that share a start
-    headings = out_dirs.copy()
-    _, inverse, counts = np.unique(np.round(block.starts, 9), axis=0, return_inverse=True, return_counts=True)
-    rank = np.zeros(n, dtype=int)
-    seen: dict[int, int] = {}
-    for i, g in enumerate(np.asarray(inverse).ravel()):
-        rank[i] = seen.get(int(g), 0)
-        seen[int(g)] = rank[i] + 1
-    spread = np.pi / 2
-    for i in range(n):
-        k = counts[int(np.asarray(inverse).ravel()[i])]
-        if k > 1:
-            headings[i] += spread * (rank[i] / (k - 1) - 0.5)
-    headings += rng.normal(0.0, 0.05, n)
-    speed = 0.85
-    radius = 0.22 * min(w_dom, h_dom)
-    omega = speed * d / radius
-    if block.motion == "diff_drive":
-        omega = min(omega, 0.9 * block.curvature * speed * d)
-    sense = np.where(np.arange(n) % 2 == 0, 1.0, -1.0)
-    t = np.arange(m)
-    if block.motion == "integrator":
-        ang = headings[:, None] + sense[:, None] * omega * t[None, :]
-        mag = speed / math.sqrt(1 - speed * speed)
-        r = np.stack([np.cos(ang), np.sin(ang)]) * mag
-        out: Array = r + rng.normal(0.0, 0.01, r.shape)
-        return out
-    a = np.full((n, m), math.log(speed / (1 - speed)))
-    ratio = np.clip(omega / (block.curvature * speed * d), -0.99, 0.99)
-    b = np.repeat((sense * math.atanh(ratio))[:, None], m, axis=1)
-    b += rng.normal(0.0, 0.01, b.shape)
-    return np.concatenate([headings[:, None], a, b], axis=1)
 
 
 def refine_params(block: Block, p: Array, m_new: int, ratio: int = 2) -> Array:

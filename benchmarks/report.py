@@ -1,0 +1,77 @@
+"""Write one benchmark's tables into its own section of ``docs/benchmarks.md``.
+
+Each benchmark owns the text between ``<!-- BEGIN name -->`` and ``<!-- END name -->``; running it again
+replaces that section only, so the file always holds the latest run of every benchmark, each headed by the
+command that made it, the date and the machine.
+
+    from report import write_section
+    write_section("planner", markdown, command="make bench-planner")
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import os
+import platform
+import re
+from pathlib import Path
+
+DOC = Path(__file__).resolve().parents[1] / "docs" / "benchmarks.md"
+HEADER = (
+    "# Benchmarks\n\n"
+    "Written by the benchmarks themselves (`make bench` runs them all; each section says which command made\n"
+    "it). Numbers are from one shared 2-core machine: compare the ratios measured side by side within a\n"
+    "section, not absolute times across sections.\n"
+)
+
+
+def machine() -> str:
+    """A one-line description of this machine (cores, CPU model, load average)."""
+    model = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
+    except OSError:
+        load = "n/a"
+    return f"{os.cpu_count()} cores ({model}), load average {load} at the end"
+
+
+def write_section(name: str, markdown: str, *, command: str, doc: Path | None = None) -> Path:
+    """Replace (or append) the section ``name`` of ``docs/benchmarks.md`` with ``markdown``.
+
+    Parameters
+    ----------
+    name
+        Section key (``planner``, ``geo``, ``service``, ...); letters, digits and dashes.
+    markdown
+        The section's body: tables and the sentences saying which targets were met and by how much.
+    command
+        The command that made it (printed above the body).
+    doc
+        The file to write (default ``docs/benchmarks.md`` of this checkout).
+    """
+    if not re.fullmatch(r"[a-z0-9-]+", name):
+        raise ValueError(f"bad section name {name!r}")
+    path = doc or DOC
+    text = path.read_text(encoding="utf-8") if path.is_file() else HEADER
+    today = _dt.date.today().isoformat()
+    body = (
+        f"<!-- BEGIN {name} -->\n"
+        f"_`{command}`, {today}, {machine()}_\n\n"
+        f"{markdown.strip()}\n"
+        f"<!-- END {name} -->"
+    )
+    pattern = re.compile(rf"<!-- BEGIN {re.escape(name)} -->.*?<!-- END {re.escape(name)} -->", re.S)
+    if pattern.search(text):
+        text = pattern.sub(lambda _m: body, text)
+    else:
+        text = text.rstrip("\n") + "\n\n" + body + "\n"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text if text.endswith("\n") else text + "\n", encoding="utf-8")
+    return path

@@ -11,14 +11,13 @@ This module only validates and documents the file; :func:`planner.problem.build_
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal
+from typing import Annotated, Literal, get_args
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-METHODS: tuple[str, ...] = ("fixed", "single_random", "multi_random", "single_optimized", "multi_optimized")
-"""The start-location methods, by their public names."""
-
 Method = Literal["fixed", "single_random", "multi_random", "single_optimized", "multi_optimized"]
+"""The start-location methods, by their public names (the one vocabulary the service and CLI use too)."""
+METHODS: tuple[str, ...] = get_args(Method)
 Point2 = Annotated[list[float], Field(min_length=2, max_length=2, description="[x, y] in domain units")]
 
 

@@ -7,10 +7,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from planner.basis import Basis
+from planner.basis import Basis, auto_n_coefficients
+from planner.detection import DetectionModel, SensorKernel
 from planner.errors import InfeasibleTeamError, InvalidProblemError
 from planner.geometry import contains, nearest_point_in, subdivide, triangle_areas, triangulate
-from planner.spec import GaussianMixture, ProblemSpec
+from planner.spec import GaussianMixture, GaussianSensor, PointSensor, ProblemSpec
 
 Array = NDArray[np.float64]
 
@@ -67,7 +68,12 @@ class StartPlace:
 
 @dataclass
 class AgentTypeModel:
-    """One robot type, resolved: motion bounds per sample, sensor filter, start options."""
+    """One robot type, resolved: motion bounds per sample, sensor, start options.
+
+    ``radius`` and ``detection_prob`` are the evaluator's sensor model (a disc of ``2 sigma`` with
+    ``detection_prob`` per sample; a point sensor: ``coverage_radius`` with probability 1); ``filter`` is
+    the footprint's low-pass filter of the ergodic metric.
+    """
 
     name: str
     count: int
@@ -79,6 +85,12 @@ class AgentTypeModel:
     filter: Array
     places: list[StartPlace]
     options: list[StartOption]
+    radius: float = 0.0
+
+    @property
+    def kernel(self) -> SensorKernel:
+        """The type's kernel in the detection model, matched to the evaluator's sensor."""
+        return SensorKernel.matched(self.radius, self.detection_prob, self.step)
 
 
 @dataclass
@@ -95,6 +107,20 @@ class Problem:
     seed: int
     centre: Array
     robot_type: list[int] = field(default_factory=list)
+    _detection: DetectionModel | None = field(default=None, repr=False)
+
+    @property
+    def objective(self) -> str:
+        """``"ergodic"`` or ``"detection"`` (the problem file's ``objective``)."""
+        return str(self.spec.objective)
+
+    def detection_model(self) -> DetectionModel:
+        """The detection model of this map and team (built on first use)."""
+        if self._detection is None:
+            self._detection = DetectionModel(
+                self.grid, self.basis.width, self.basis.height, [t.kernel for t in self.types]
+            )
+        return self._detection
 
     @property
     def n_robots(self) -> int:
@@ -158,6 +184,18 @@ def _type_places(t_index: int, spec: ProblemSpec, region_samples: int) -> tuple[
     return places, options
 
 
+def sensor_radius(spec: ProblemSpec, sensor: PointSensor | GaussianSensor) -> float:
+    """The evaluator's detection radius of a sensor: ``2 sigma``, or ``coverage_radius`` for a point sensor
+    (default 2% of the domain's diagonal), domain units.
+    """
+    if sensor.model == "gaussian":
+        return 2.0 * float(sensor.sigma)
+    r = spec.options.coverage_radius
+    if r is None:
+        r = 0.02 * float(np.hypot(spec.domain.width, spec.domain.height))
+    return float(r)
+
+
 def build_problem(spec: ProblemSpec) -> Problem:
     """Resolve a problem file: evaluate the map, its coefficients, the sensor filters and start sets.
 
@@ -167,7 +205,11 @@ def build_problem(spec: ProblemSpec) -> Problem:
         If the map has no mass or a start region is degenerate.
     """
     w, h = spec.domain.width, spec.domain.height
-    basis = Basis.make(w, h, spec.n_coefficients)
+    radii = [sensor_radius(spec, t.sensor) for t in spec.team]
+    k = spec.n_coefficients
+    if not isinstance(k, int):
+        k = auto_n_coefficients(w, h, min(radii))
+    basis = Basis.make(w, h, k)
     im = spec.information_map
     if im.gmm is not None:
         grid = gmm_grid(im.gmm, w, h, im.resolution)
@@ -206,6 +248,7 @@ def build_problem(spec: ProblemSpec) -> Problem:
                 filter=basis.footprint_filter(sigma, pd),
                 places=places,
                 options=options,
+                radius=radii[ti],
             )
         )
         robot_type.extend([ti] * t.count)

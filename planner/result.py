@@ -11,9 +11,10 @@ from numpy.typing import NDArray
 
 Array = NDArray[np.float64]
 
-STATUSES: tuple[str, ...] = ("converged", "max_iterations", "cancelled", "failed")
-"""``converged``: L-BFGS-B met its tolerances at the finest level; ``max_iterations``: a valid plan, stopped by
-the iteration limit; ``cancelled``: the callback stopped it; ``failed``: a check failed (see ``message``)."""
+STATUSES: tuple[str, ...] = ("converged", "max_iterations", "time_limit", "cancelled", "failed")
+"""``converged``: every final level stopped on ``tolerance`` or L-BFGS-B's own tests; ``max_iterations``: a
+valid plan, a final level stopped by its iteration cap; ``time_limit``: a valid plan, cut short by
+``time_budget_s``; ``cancelled``: the callback stopped it; ``failed``: a check failed (see ``message``)."""
 
 
 @dataclass(frozen=True)
@@ -29,7 +30,7 @@ class PlanProgress:
     message : str
         A sentence for a person.
     metric : float or None
-        Best ergodic metric so far at the current stage (None before any).
+        Best objective value so far (the ergodic metric x W x H for objective ``ergodic``; None before any).
     """
 
     fraction: float
@@ -65,12 +66,16 @@ class Trajectory:
 
 @dataclass
 class PlanResult:
-    """The outcome of :func:`planner.plan`.
+    """The outcome of :func:`planner.plan` (or a baseline such as :func:`planner.plan_lawnmower`).
 
     ``success`` is True only when the run finished with a finite metric, every start in its allowed set,
     every position inside the domain and every motion bound held. ``ergodic_metric`` is the team metric
     (footprint-aware when a sensor is Gaussian); ``ergodic_metric_point`` the reference metric of all
-    positions, ignoring footprints.
+    positions, ignoring footprints. ``objective_value`` is the problem's objective (without constraint
+    terms) at the final paths: ``E x W x H`` for ``ergodic``, the detection model's expected time to
+    detect over the horizon plus ``ergodic_weight x E x W x H`` for ``detection``; ``objective_terms``
+    its parts by name (``ergodic``, ``detection``). ``n_coefficients`` is the K the run used (resolved
+    when the problem said ``"auto"``).
     """
 
     method: str
@@ -89,6 +94,10 @@ class PlanResult:
     screened: int = 0
     info: dict[str, Any] = field(default_factory=dict)
     domain_area: float = 1.0
+    objective: str = "ergodic"
+    objective_value: float = math.nan
+    objective_terms: dict[str, float] = field(default_factory=dict)
+    n_coefficients: int = 0
 
     @property
     def ergodic_metric_normalized(self) -> float:
@@ -120,10 +129,15 @@ class PlanResult:
             "ergodic_metric": num(self.ergodic_metric),
             "ergodic_metric_point": num(self.ergodic_metric_point),
             "ergodic_metric_normalized": num(self.ergodic_metric_normalized),
+            "objective": self.objective,
+            "objective_value": num(self.objective_value),
+            "objective_terms": {k: num(v) for k, v in self.objective_terms.items()},
+            "n_coefficients": self.n_coefficients,
             "iterations": self.iterations,
             "wall_s": round(self.wall_s, 4),
             "planner": self.planner,
             "timings": {k: round(v, 4) for k, v in self.timings.items()},
+            "screened": self.screened,
             "starts": np.round(self.starts, 9).tolist(),
             "trajectories": [
                 {

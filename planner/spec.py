@@ -18,6 +18,23 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 Method = Literal["fixed", "single_random", "multi_random", "single_optimized", "multi_optimized"]
 """The start-location methods, by their public names (the one vocabulary the service and CLI use too)."""
 METHODS: tuple[str, ...] = get_args(Method)
+Objective = Literal["ergodic", "detection"]
+"""What the optimiser minimises: ``ergodic`` the team's (footprint-aware) ergodic metric, the paper's
+protocol; ``detection`` the modelled expected time to first detection plus ``ergodic_weight`` times the
+ergodic metric (docs/planner.md)."""
+OBJECTIVES: tuple[str, ...] = get_args(Objective)
+InitialPath = Literal["random", "sweep", "prefix"]
+"""Initial paths tried at the coarsest time level: small random steps, a boustrophedon sweep of the box
+holding 90% of the map's mass, or a warm start optimised for the prefix-weighted ergodic metric."""
+INITIAL_PATHS: tuple[str, ...] = get_args(InitialPath)
+
+
+def _all_initial_paths() -> list[InitialPath]:
+    return ["random", "sweep", "prefix"]
+
+
+MAX_COEFFICIENTS = 128
+"""Largest ``n_coefficients`` accepted (cosine indices per axis)."""
 Point2 = Annotated[list[float], Field(min_length=2, max_length=2, description="[x, y] in domain units")]
 
 
@@ -141,10 +158,46 @@ class AgentType(_Model):
 
 
 class SolverOptions(_Model):
-    """Knobs of the optimiser; the defaults are the ones benchmarked in the README."""
+    """Knobs of the optimiser; the defaults are the ones benchmarked in docs/benchmarks.md."""
 
-    max_iterations: int = Field(default=400, ge=1, le=100_000, description="L-BFGS iterations, finest level")
+    max_iterations: int = Field(
+        default=1000,
+        ge=1,
+        le=100_000,
+        description="cap on L-BFGS iterations at the finest level (coarser levels: half); a level normally "
+        "ends on 'tolerance' first",
+    )
+    tolerance: float = Field(
+        default=2e-5,
+        ge=0,
+        le=1,
+        description="a level stops when the objective fell by less than this fraction per iteration over "
+        "the last 10 iterations (0: only max_iterations and L-BFGS-B's own tests stop it)",
+    )
+    time_budget_s: float | None = Field(
+        default=None,
+        gt=0,
+        description="wall-clock budget of the whole run (s); when spent, running levels stop at their next "
+        "iteration and the plan is returned with status 'time_limit' (results then depend on the machine)",
+    )
     levels: int = Field(default=3, ge=1, le=6, description="coarse-to-fine time levels (factor 2 each)")
+    initial_paths: list[InitialPath] = Field(
+        default_factory=lambda: _all_initial_paths(),
+        min_length=1,
+        description="initial paths tried at the coarsest level for every optimised assignment; the one the "
+        "objective ranks best goes on",
+    )
+    ergodic_weight: float = Field(
+        default=10.0,
+        ge=0,
+        description="objective 'detection': weight of the ergodic metric (times W x H) added to the modelled "
+        "expected time to detect (as a fraction of the horizon)",
+    )
+    coefficients: Literal["auto", "direct", "nufft"] = Field(
+        default="auto",
+        description="how basis coefficients and their gradients are computed: direct sums, a non-uniform "
+        "FFT (finufft), or whichever is cheaper for K and the number of samples",
+    )
     screen_iterations: int = Field(default=100, ge=1, le=10_000)
     screen_budget: int = Field(default=120, ge=1, le=100_000, description="start assignments screened")
     refine_top: int = Field(default=4, ge=1, le=64, description="screened assignments fully optimised")
@@ -168,16 +221,31 @@ class ProblemSpec(_Model):
 
     domain: Domain
     information_map: InformationMap
-    n_coefficients: int = Field(default=10, ge=2, le=64, description="K, cosine indices 0..K-1 per axis")
+    n_coefficients: int | Literal["auto"] = Field(
+        default=10,
+        description="K, cosine indices 0..K-1 per axis (2..128), or 'auto': sized to the domain and the "
+        "smallest sensor footprint",
+    )
     horizon_steps: int = Field(ge=2, le=200_000, description="samples per robot, the start included")
     dt: float = Field(default=1.0, gt=0, description="seconds between samples")
     team: list[AgentType] = Field(min_length=1)
     method: Method = "multi_optimized"
+    objective: Objective = Field(
+        default="ergodic",
+        description="'ergodic' (the paper's protocol) or 'detection' (find targets early, docs/planner.md)",
+    )
     starts: list[Point2] | None = Field(
         default=None, description="one start per robot, in team order; required by method 'fixed'"
     )
     seed: int = 0
     options: SolverOptions = Field(default_factory=SolverOptions)
+
+    @field_validator("n_coefficients")
+    @classmethod
+    def _k_range(cls, k: int | str) -> int | str:
+        if isinstance(k, int) and not 2 <= k <= MAX_COEFFICIENTS:
+            raise ValueError(f"must be 'auto' or an integer from 2 to {MAX_COEFFICIENTS} (got {k})")
+        return k
 
     @field_validator("team")
     @classmethod

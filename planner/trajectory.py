@@ -1,22 +1,23 @@
-"""Trajectory optimisation: rollouts with exact motion bounds, analytic gradients, L-BFGS-B.
+"""Trajectory optimisation: rollouts with exact motion bounds, gradients through them, L-BFGS-B.
 
 Motion bounds are held by reparametrisation, never by penalties:
 
 - ``integrator``: step ``u = d r / sqrt(1 + |r|^2)``, so ``|u| < d = max_speed * dt`` for any ``r``.
-  Positions are ``x_t = x_0 + sum_{s<t} u_s``. The cosine basis is even about both walls of each axis,
-  so the metric of a path equals the metric of the path folded back into the domain (reflection at the
-  walls), and folding never lengthens a step: the optimiser works on the unfolded path, the result is
-  folded, and it lies inside the domain exactly with every step bound kept.
+  Positions are ``x_t = x_0 + sum_{s<t} u_s``. The path is optimised unfolded and every term sees it
+  folded back into the domain (reflection at the walls): folding never lengthens a step, so the folded
+  path keeps every bound and lies inside the domain exactly. (The ergodic metric does not even notice:
+  the cosine basis is even about both walls of each axis.)
 - ``diff_drive``: ``v = d sigmoid(a)`` in ``[0, d]``, heading change ``w = kappa v tanh(b)``, so
   ``|w| <= kappa v`` (curvature bound); ``theta_s = theta_0 + sum_{r<=s} w_r`` and
   ``x_{s+1} = x_s + v_s (cos theta_s, sin theta_s)``. Reflection would break the curvature bound at the wall,
-  so the domain is held by a penalty on a slightly shrunk domain, raised until the path is inside.
+  so the domain is held by a penalty term on a slightly shrunk domain, raised until the path is inside.
 
-A :class:`Program` optimises the trajectories of several robots (blocks of robots that share a motion
-model and a coefficient weight) against a target spectrum, optionally with start variables confined to
-triangles (barycentric softmax: exact containment). Time is coarse-to-fine: a level with factor ``f``
-uses one sample every ``f`` fine samples and steps ``f`` times longer; moving to a finer level repeats each
-control, which keeps every bound exactly.
+A :class:`Program` optimises the trajectories of several robots (blocks of robots of one type) for an
+:class:`~planner.objective.Objective`, optionally with start variables confined to triangles (barycentric
+softmax: exact containment), scaled so that one unit moves the start by about one step of its robot,
+like the controls. Time is coarse-to-fine: a level with factor ``f`` uses one sample every ``f`` fine
+samples and steps ``f`` times longer; moving to a finer level repeats each control, which keeps every bound
+exactly.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import minimize
 
-from planner.basis import Basis, cos_sin_tables
+from planner.objective import BlockLayout, Level, Objective
 
 Array = NDArray[np.float64]
 
@@ -116,17 +117,6 @@ def diffdrive_backward(g: Array, cache: tuple[Array, ...], d: float, kappa: floa
     return out, total.T
 
 
-def fast_tables(pos: Array, width: float, height: float, k: int) -> tuple[Array, Array]:
-    """Cosine and sine tables of all x then all y coordinates of ``pos`` ``(2, ...)``: each ``(K, 2P)``.
-
-    Columns ``0..P-1`` hold ``cos(k pi x / W)``, columns ``P..2P-1`` hold ``cos(k pi y / H)``; both tables
-    are C-contiguous so the matrix products that follow run in BLAS without copies.
-    """
-    theta = pos.reshape(2, -1) * np.array([[np.pi / width], [np.pi / height]])
-    cos_t, sin_t = cos_sin_tables(theta.ravel(), k)
-    return np.ascontiguousarray(cos_t), np.ascontiguousarray(sin_t)
-
-
 # --------------------------------------------------------------------------------------------------
 # the program
 # --------------------------------------------------------------------------------------------------
@@ -138,24 +128,23 @@ class Block:
 
     Attributes
     ----------
+    type_index : int
+        The robots' type (index into the team).
     motion : {"integrator", "diff_drive"}
     step : float
         Largest distance per fine sample, ``max_speed * dt`` (domain units).
     curvature : float
         Largest ``|dtheta/ds|`` (1 / domain unit); unused by the integrator.
-    weight : (K, K) array
-        What one robot's *time-averaged* basis coefficients contribute to the team's coefficients
-        (``F(k) / sum_i p_i``: sensor filter over the team's detection probability).
     starts : (n, 2) array
         Start of each robot (domain units); for robots linked to a start variable, its initial value.
     start_link : list of int or None
         Index of the start variable each robot uses, or None for a fixed start.
     """
 
+    type_index: int
     motion: str
     step: float
     curvature: float
-    weight: Array
     starts: Array
     start_link: list[int | None] = field(default_factory=list)
 
@@ -171,99 +160,114 @@ class Block:
 
 @dataclass
 class StartVar:
-    """A start constrained to a triangle ``(3, 2)``: ``x0 = sum_v softmax(z)_v V_v`` (exactly inside)."""
+    """A start constrained to a triangle ``(3, 2)``: ``x0 = sum_v softmax(scale * zeta)_v V_v`` (exactly inside).
+
+    ``scale = 3 unit / D`` (``D`` the triangle's longest edge) makes one unit of ``zeta`` move the start by
+    about ``unit`` (the robot's step) near the triangle's centre: the same scale as the path controls, so
+    L-BFGS moves starts as readily as paths.
+    """
 
     triangle: Array
-    z: Array
+    zeta: Array
+    scale: float = 1.0
 
     @classmethod
-    def at(cls, triangle: Array, point: Array) -> StartVar:
-        """A start variable in ``triangle`` whose initial value is (close to) ``point``."""
+    def at(cls, triangle: Array, point: Array, unit: float | None = None) -> StartVar:
+        """A start variable in ``triangle`` whose initial value is (close to) ``point``; ``unit``: see class."""
         t = np.asarray(triangle, dtype=np.float64)
         m = np.array([[t[0, 0], t[1, 0], t[2, 0]], [t[0, 1], t[1, 1], t[2, 1]], [1.0, 1.0, 1.0]])
         bary = np.linalg.solve(m, np.array([point[0], point[1], 1.0]))
         bary = np.clip(bary, 1e-6, None)
         bary /= bary.sum()
-        return cls(t, np.log(bary))
+        edge = float(max(np.linalg.norm(t[i] - t[(i + 1) % 3]) for i in range(3)))
+        scale = 1.0 if unit is None or edge <= 0 else 3.0 * unit / edge
+        return cls(t, np.log(bary) / scale, scale)
 
-    def value(self, z: Array | None = None) -> Array:
-        """The start point for parameters ``z`` (default: the stored ones)."""
-        zz = self.z if z is None else z
-        w = np.exp(zz - zz.max())
-        w /= w.sum()
-        out: Array = w @ self.triangle
+    def weights(self, zeta: Array | None = None) -> Array:
+        """Barycentric weights for parameters ``zeta`` (default: the stored ones)."""
+        z = (self.zeta if zeta is None else zeta) * self.scale
+        w = np.exp(z - z.max())
+        out: Array = w / w.sum()
+        return out
+
+    def value(self, zeta: Array | None = None) -> Array:
+        """The start point for parameters ``zeta`` (default: the stored ones)."""
+        out: Array = self.weights(zeta) @ self.triangle
         return out
 
 
 ProgressFn = Callable[[int, float], None]
+StopFn = Callable[[], bool]
 
 
 @dataclass
 class LevelResult:
-    """Outcome of one L-BFGS-B run."""
+    """Outcome of one L-BFGS-B run.
+
+    ``status``: 0 L-BFGS-B's own tolerances, 1 the iteration limit, 2 the window tolerance
+    (``tolerance``), 3 the deadline, 4 cancelled.
+    """
 
     x: Array
-    metric: float
+    value: float
+    score: float
+    parts: dict[str, float]
     nit: int
     nfev: int
     status: int
     message: str
-    cancelled: bool
     nonfinite: bool = False
+
+    @property
+    def cancelled(self) -> bool:
+        """Whether the callback stopped the run."""
+        return self.status == 4
 
 
 class Program:
-    """The ergodic objective of a set of robots at one time level, with its analytic gradient.
+    """An objective of a set of robots at one time level, with its gradient through the rollouts.
 
     Parameters
     ----------
-    basis : Basis
-    target : (K, K) array
-        The spectrum the blocks must reproduce together (``phi_k``, or a band of it).
     blocks : list of Block
     start_vars : list of StartVar
     horizon_steps : int
         Fine samples per robot, start included.
     factor : int
         Time factor of this level (1 = finest).
-    boundary_weight : float
-        Weight of the diff-drive domain penalty.
+    objective : Objective
+    width, height : float
+        Domain extent (domain units): integrator paths are folded into it.
     """
 
     def __init__(
         self,
-        basis: Basis,
-        target: Array,
         blocks: list[Block],
         start_vars: list[StartVar],
         horizon_steps: int,
         factor: int,
-        boundary_weight: float = 50.0,
+        objective: Objective,
+        width: float,
+        height: float,
     ) -> None:
-        self.basis = basis
-        self.target = target
         self.blocks = blocks
         self.start_vars = start_vars
         self.T = horizon_steps
         self.factor = factor
         self.m = n_steps(horizon_steps, factor)
-        self.boundary_weight = boundary_weight
-        self.margin = 0.005 * min(basis.width, basis.height)
-        # E scales as 1 / (W H) (h_k carries sqrt(W H)): the optimiser minimises E * W * H, which does not
-        # depend on the domain's unit, so tolerances and the penalty weight mean the same on a unit square
-        # and on a 500 m site
-        self.scale = basis.width * basis.height
-        self.n_robots = sum(b.n for b in blocks)
+        self.objective = objective
+        self.width = float(width)
+        self.height = float(height)
+        self.level = Level(
+            factor, self.m, horizon_steps, tuple(BlockLayout(b.type_index, b.motion, b.n) for b in blocks)
+        )
         self._offsets: list[int] = []
         off = 0
         for b in blocks:
             self._offsets.append(off)
             off += b.n * b.param_width(self.m)
-        self._start_offset = off
+        self.start_offset = off
         self.size = off + 3 * len(start_vars)
-        kk = np.arange(basis.K, dtype=np.float64)
-        self._dkx = -kk * np.pi / basis.width
-        self._dky = -kk * np.pi / basis.height
 
     # ---- packing -----------------------------------------------------------------------------
     def block_params(self, x: Array, i: int) -> Array:
@@ -281,13 +285,13 @@ class Program:
         s = b.starts.copy()
         for j, link in enumerate(b.start_link):
             if link is not None:
-                z = x[self._start_offset + 3 * link : self._start_offset + 3 * link + 3]
+                z = x[self.start_offset + 3 * link : self.start_offset + 3 * link + 3]
                 s[j] = self.start_vars[link].value(z)
         return s
 
     def pack(self, params: list[Array]) -> Array:
-        """Concatenate block parameters and the start variables' ``z`` into one vector."""
-        parts = [p.ravel() for p in params] + [sv.z for sv in self.start_vars]
+        """Concatenate block parameters and the start variables' ``zeta`` into one vector."""
+        parts = [p.ravel() for p in params] + [sv.zeta for sv in self.start_vars]
         return np.concatenate(parts) if parts else np.zeros(0)
 
     # ---- rollouts ------------------------------------------------------------------------------
@@ -303,55 +307,48 @@ class Program:
         pos, cache = diffdrive_rollout(p, d, b.curvature, s)
         return p, s, pos, cache
 
+    def _fold(self, pos: Array) -> tuple[Array, Array]:
+        """Folded positions and the fold's slope (+1 or -1 per coordinate)."""
+        lengths = np.array([self.width, self.height])[:, None, None]
+        u = np.mod(pos, 2.0 * lengths)
+        slope = np.where(u > lengths, -1.0, 1.0)
+        out: Array = lengths - np.abs(u - lengths)
+        return out, slope
+
     def rollout(self, x: Array) -> list[Array]:
-        """Positions ``(2, n, M+1)`` of each block (unfolded for integrators)."""
-        return [self._roll(x, i)[2] for i in range(len(self.blocks))]
-
-    def coefficients(self, x: Array) -> Array:
-        """Team coefficients ``c_k`` of the blocks for parameters ``x``."""
-        c = np.zeros_like(self.target)
-        for b, pos in zip(self.blocks, self.rollout(x), strict=True):
-            flat = pos.reshape(2, -1).T
-            c += b.weight * self.basis.coefficients(flat) / (self.m + 1)
-        return c
-
-    def metric(self, x: Array) -> float:
-        """Ergodic metric of the blocks against the target (no penalty)."""
-        return self.basis.metric(self.coefficients(x), self.target)
+        """Positions ``(2, n, M+1)`` of each block as driven: folded into the domain for integrators."""
+        out = []
+        for i, b in enumerate(self.blocks):
+            pos = self._roll(x, i)[2]
+            out.append(self._fold(pos)[0] if b.motion == "integrator" else pos)
+        return out
 
     # ---- objective -------------------------------------------------------------------------------
-    def __call__(self, x: Array) -> tuple[float, Array]:
-        """Objective ``E * W * H`` (scale-free) plus the diff-drive domain penalty, and its gradient."""
-        basis = self.basis
+    def evaluate(self, x: Array) -> tuple[float, Array, dict[str, float]]:
+        """Objective value, gradient with respect to ``x`` and each term's value."""
         grad = np.zeros_like(x)
-        caches = []
-        c = np.zeros_like(self.target)
-        inv_t = 1.0 / (self.m + 1)
+        rolled = []
+        positions = []
+        slopes: list[Array | None] = []
         for i, b in enumerate(self.blocks):
             p, s, pos, cache_t = self._roll(x, i)
-            cos_t, sin_t = fast_tables(pos, basis.width, basis.height, basis.K)
-            npts = cos_t.shape[1] // 2
-            cx, cy = cos_t[:, :npts], cos_t[:, npts:]
-            c += b.weight * (cx @ cy.T) * (inv_t / basis.h)
-            caches.append((p, s, pos, cache_t, cos_t, sin_t, npts))
-        diff = c - self.target
-        value = self.scale * float(np.sum(basis.lam * diff * diff))
-        gc = (2.0 * self.scale) * basis.lam * diff
-        pen_total = 0.0
+            rolled.append((p, s, cache_t))
+            if b.motion == "integrator":
+                folded, slope = self._fold(pos)
+                positions.append(folded)
+                slopes.append(slope)
+            else:
+                positions.append(pos)
+                slopes.append(None)
+        value, grads, parts = self.objective.value_and_grad(self.level, positions)
         for i, b in enumerate(self.blocks):
-            p, s, pos, cache_t, cos_t, sin_t, npts = caches[i]
-            cx, cy = cos_t[:, :npts], cos_t[:, npts:]
-            sx, sy = sin_t[:, :npts], sin_t[:, npts:]
-            a = gc * b.weight * (inv_t / basis.h)
-            g = np.empty_like(pos)
-            g2 = g.reshape(2, -1)
-            g2[0] = np.einsum("kp,kp->p", (a * self._dkx[:, None]) @ cy, sx)
-            g2[1] = np.einsum("kp,kp->p", (a.T * self._dky[:, None]) @ cx, sy)
+            p, s, cache_t = rolled[i]
+            g = grads[i]
+            fold_slope = slopes[i]
+            if fold_slope is not None:
+                g = g * fold_slope
             d = b.step * self.factor
             if b.motion == "diff_drive":
-                pen, gpen = self._penalty(pos)
-                pen_total += pen
-                g = g + gpen
                 dp, dstart = diffdrive_backward(g, cache_t, d, b.curvature)
             else:
                 dp, dstart = integrator_backward(g, p, cache_t[0], d)
@@ -361,23 +358,20 @@ class Program:
                 if link is None:
                     continue
                 sv = self.start_vars[link]
-                o = self._start_offset + 3 * link
-                z = x[o : o + 3]
-                wz = np.exp(z - z.max())
-                wz /= wz.sum()
-                # d x0 / d z_u = w_u (V_u - x0)
-                grad[o : o + 3] += wz * ((sv.triangle - s[j]) @ dstart[j])
-        return value + pen_total, grad
+                o = self.start_offset + 3 * link
+                wz = sv.weights(x[o : o + 3])
+                # d x0 / d zeta_u = scale w_u (V_u - x0)
+                grad[o : o + 3] += sv.scale * wz * ((sv.triangle - s[j]) @ dstart[j])
+        return value, grad, parts
 
-    def _penalty(self, pos: Array) -> tuple[float, Array]:
-        """Quadratic penalty for leaving the domain shrunk by ``margin`` (diff drive only)."""
-        lo = self.margin
-        hi = np.array([self.basis.width, self.basis.height])[:, None, None] - self.margin
-        below = np.minimum(pos - lo, 0.0)
-        above = np.maximum(pos - hi, 0.0)
-        viol = below + above
-        scale = self.boundary_weight / (self.n_robots * (self.m + 1) * min(self.basis.width, self.basis.height) ** 2)
-        return float(scale * np.sum(viol * viol)), 2.0 * scale * viol
+    def __call__(self, x: Array) -> tuple[float, Array]:
+        """Objective value and gradient (what L-BFGS-B minimises)."""
+        value, grad, _ = self.evaluate(x)
+        return value, grad
+
+    def parts(self, x: Array) -> dict[str, float]:
+        """Each term's value at ``x``."""
+        return self.evaluate(x)[2]
 
     # ---- optimisation --------------------------------------------------------------------------
     def optimize(
@@ -385,22 +379,42 @@ class Program:
         x0: Array,
         max_iterations: int,
         progress: ProgressFn | None = None,
+        *,
+        tolerance: float = 0.0,
+        window: int = 10,
+        should_stop: StopFn | None = None,
         gtol: float = 1e-12,
         ftol: float = 1e-13,
     ) -> LevelResult:
-        """Minimise with L-BFGS-B from ``x0``; ``progress(iteration, objective)`` may raise StopIteration."""
-        cancelled = False
+        """Minimise with L-BFGS-B from ``x0``.
+
+        Stops on L-BFGS-B's tolerances, after ``max_iterations``, when the objective fell by less than
+        ``tolerance`` (relative) per iteration over the last ``window`` iterations, or when ``should_stop()``
+        says so (a deadline). ``progress(iteration, objective)`` may raise StopIteration to cancel.
+        """
         nit = 0
+        history: list[float] = []
+        reason = 0
 
         def cb(intermediate_result: object) -> None:
-            nonlocal nit, cancelled
+            nonlocal nit, reason
             nit += 1
+            fun = float(getattr(intermediate_result, "fun", np.nan))
+            history.append(fun)
             if progress is not None:
                 try:
-                    progress(nit, float(getattr(intermediate_result, "fun", np.nan)))
+                    progress(nit, fun)
                 except StopIteration:
-                    cancelled = True
+                    reason = 4
                     raise
+            if tolerance > 0 and len(history) > window:
+                old = history[-1 - window]
+                if old - fun <= tolerance * window * abs(fun):
+                    reason = 2
+                    raise StopIteration
+            if should_stop is not None and should_stop():
+                reason = 3
+                raise StopIteration
 
         nonfinite = False
 
@@ -411,26 +425,36 @@ class Program:
                 nonfinite = True
             return value, grad
 
-        res = minimize(
-            fun,
-            x0,
-            jac=True,
-            method="L-BFGS-B",
-            callback=cb,
-            options={"maxiter": max_iterations, "maxcor": 20, "gtol": gtol, "ftol": ftol},
-        )
-        x = np.asarray(res.x, dtype=np.float64)
-        return LevelResult(
-            x, self.metric(x), int(res.nit), int(res.nfev), int(res.status), str(res.message), cancelled, nonfinite
-        )
+        if max_iterations <= 0 or (should_stop is not None and should_stop()):
+            x = np.asarray(x0, dtype=np.float64)
+            nfev = 0
+            status = 3 if max_iterations > 0 else 1
+            message = "not run"
+        else:
+            res = minimize(
+                fun,
+                x0,
+                jac=True,
+                method="L-BFGS-B",
+                callback=cb,
+                options={"maxiter": max_iterations, "maxcor": 20, "gtol": gtol, "ftol": ftol},
+            )
+            x = np.asarray(res.x, dtype=np.float64)
+            nfev = int(res.nfev)
+            status = reason if reason else (1 if int(res.status) == 1 else 0)
+            message = str(res.message)
+        value, _, parts = self.evaluate(x)
+        if not math.isfinite(value):
+            nonfinite = True
+        return LevelResult(x, value, self.objective.score(parts), parts, nit, nfev, status, message, nonfinite)
 
     def max_violation(self, x: Array) -> float:
         """Largest distance outside the true domain of any diff-drive sample (0 when all inside)."""
         worst = 0.0
+        hi = np.array([self.width, self.height])[:, None, None]
         for b, pos in zip(self.blocks, self.rollout(x), strict=True):
             if b.motion != "diff_drive":
                 continue
-            hi = np.array([self.basis.width, self.basis.height])[:, None, None]
             worst = max(worst, float(np.max(-pos)), float(np.max(pos - hi)))
         return max(worst, 0.0)
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from planner.basis import Basis, cos_sin_tables, ergodic_metric, footprint_metric
+from planner.objective import BoundaryTerm, ErgodicTerm, Objective
 from planner.problem import gmm_grid
 from planner.spec import GaussianMixture
 from planner.trajectory import Block, Program, StartVar, fold
@@ -75,13 +76,21 @@ def _fd_check(prog: Program, x: np.ndarray, idx: np.ndarray, eps: float = 1e-6) 
         assert g[i] == pytest.approx(fd, rel=2e-4, abs=1e-9), f"parameter {i}"
 
 
+def _ergodic(basis: Basis, phi: np.ndarray, weights: dict[int, np.ndarray], boundary: bool = True) -> Objective:
+    terms: list[tuple[float, object]] = [(1.0, ErgodicTerm(basis, phi, weights))]
+    if boundary:
+        terms.append((1.0, BoundaryTerm(basis.width, basis.height, 50.0)))
+    return Objective(terms)  # type: ignore[arg-type]
+
+
 @pytest.mark.parametrize("motion", ["integrator", "diff_drive"])
 @pytest.mark.parametrize("factor", [1, 4])
 def test_gradient_matches_finite_differences(ref: tuple[Basis, np.ndarray], motion: str, factor: int) -> None:
     basis, phi = ref
     starts = np.array([[0.05, 0.05], [0.9, 0.1], [0.5, 0.5]])
-    block = Block(motion, 0.01, 8.0, np.ones((10, 10)) / 3, starts, [None] * 3)
-    prog = Program(basis, phi, [block], [], 80, factor, boundary_weight=50.0)
+    block = Block(0, motion, 0.01, 8.0, starts, [None] * 3)
+    obj = _ergodic(basis, phi, {0: np.ones((10, 10)) / 3})
+    prog = Program([block], [], 80, factor, obj, 1.0, 1.0)
     rng = np.random.default_rng(4)
     x = rng.normal(0, 0.7, prog.size)
     if motion == "diff_drive":
@@ -94,10 +103,11 @@ def test_gradient_through_footprint_filter_and_start_variables(ref: tuple[Basis,
     basis, phi = ref
     filt = basis.footprint_filter(0.05, 0.8)
     tri = np.array([[0.1, 0.1], [0.4, 0.1], [0.2, 0.35]])
-    sv = [StartVar.at(tri, np.array([0.2, 0.15]))]
-    b1 = Block("integrator", 0.01, 0.0, filt / 2.6, np.array([[0.2, 0.15], [0.5, 0.5]]), [0, None])
-    b2 = Block("diff_drive", 0.01, 6.0, basis.footprint_filter(None, 1.0) / 2.6, np.array([[0.2, 0.15]]), [0])
-    prog = Program(basis, phi, [b1, b2], sv, 60, 1)
+    sv = [StartVar.at(tri, np.array([0.2, 0.15]), unit=0.01)]
+    b1 = Block(0, "integrator", 0.01, 0.0, np.array([[0.2, 0.15], [0.5, 0.5]]), [0, None])
+    b2 = Block(1, "diff_drive", 0.01, 6.0, np.array([[0.2, 0.15]]), [0])
+    weights = {0: filt / 2.6, 1: basis.footprint_filter(None, 1.0) / 2.6}
+    prog = Program([b1, b2], sv, 60, 1, _ergodic(basis, phi, weights), 1.0, 1.0)
     rng = np.random.default_rng(5)
     x = rng.normal(0, 0.5, prog.size)
     start_idx = np.arange(prog.size - 3, prog.size)
@@ -106,9 +116,9 @@ def test_gradient_through_footprint_filter_and_start_variables(ref: tuple[Basis,
 
 def test_start_variable_stays_in_its_triangle() -> None:
     tri = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
-    sv = StartVar.at(tri, np.array([0.2, 0.3]))
+    sv = StartVar.at(tri, np.array([0.2, 0.3]), unit=0.01)
     np.testing.assert_allclose(sv.value(), [0.2, 0.3], atol=1e-5)
-    for z in np.random.default_rng(6).normal(0, 30, (200, 3)):
+    for z in np.random.default_rng(6).normal(0, 3000, (200, 3)):
         p = sv.value(z)
         assert p[0] >= -1e-12 and p[1] >= -1e-12 and p.sum() <= 1 + 1e-12
 

@@ -1,0 +1,158 @@
+"""Checking finished paths and turning them into a :class:`~planner.result.PlanResult`.
+
+Every plan, optimised or baseline, goes through :func:`make_result`: the paths are checked (inside the
+domain, every step within ``max_speed * dt``, every diff-drive turn within ``max_curvature`` times the
+step, every start in its type's allowed set), scored by the problem's objective and by the ergodic
+metrics, and the outcome becomes ``success`` / ``status`` / ``message``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planner.basis import ergodic_metric, footprint_metric
+from planner.errors import InfeasibleTeamError
+from planner.objective import BlockLayout, BoundaryTerm, DetectionTerm, ErgodicTerm, Level, Objective, Term
+from planner.problem import Problem, check_starts
+from planner.result import PlanResult, Trajectory
+
+Array = NDArray[np.float64]
+
+
+def problem_objective(problem: Problem, target: Array | None = None, *, boundary: bool = True) -> Objective:
+    """The objective ``problem`` asks for, against an ergodic ``target`` (default: the map's ``phi``).
+
+    ``ergodic``: ``E x W x H``. ``detection``: ``J + ergodic_weight x E x W x H``. Either way plus the
+    diff-drive boundary penalty (a constraint term) when the team has diff-drive robots and ``boundary``.
+    """
+    opts = problem.spec.options
+    tgt = problem.phi if target is None else target
+    weights = {ti: problem.weight(t) for ti, t in enumerate(problem.types)}
+    erg = ErgodicTerm(problem.basis, tgt, weights, opts.coefficients)
+    terms: list[tuple[float, Term]]
+    if problem.objective == "detection":
+        terms = [(1.0, DetectionTerm(problem.detection_model())), (opts.ergodic_weight, erg)]
+    else:
+        terms = [(1.0, erg)]
+    if boundary and any(t.motion == "diff_drive" for t in problem.types):
+        terms.append((1.0, BoundaryTerm(problem.basis.width, problem.basis.height, opts.boundary_weight)))
+    return Objective(terms)
+
+
+def score_paths(problem: Problem, objective: Objective, paths: Sequence[Array]) -> tuple[float, dict[str, float]]:
+    """``objective`` (without constraint terms) of fine-level paths, one ``(T, 2)`` per robot in team order,
+    and each term's value.
+    """
+    by_type: dict[int, list[Array]] = {}
+    for r, xy in enumerate(paths):
+        by_type.setdefault(problem.robot_type[r], []).append(np.asarray(xy, dtype=np.float64))
+    keys = sorted(by_type)
+    blocks = tuple(BlockLayout(ti, problem.types[ti].motion, len(by_type[ti])) for ti in keys)
+    positions = [np.transpose(np.stack(by_type[ti]), (2, 0, 1)) for ti in keys]
+    t = positions[0].shape[2]
+    level = Level(1, t - 1, t, blocks)
+    _, _, parts = objective.value_and_grad(level, positions)
+    return objective.score(parts), parts
+
+
+def check_paths(problem: Problem, trajs: Sequence[Trajectory]) -> list[str]:
+    """Verify domain, speed and curvature bounds on final paths; returns the violations found."""
+    bad: list[str] = []
+    w, h = problem.basis.width, problem.basis.height
+    tol = 1e-9 * max(w, h)
+    for tr in trajs:
+        t = problem.types[problem.robot_type[tr.robot]]
+        xy = tr.positions
+        if not np.all(np.isfinite(xy)):
+            bad.append(f"robot {tr.robot}: non-finite positions")
+            continue
+        if xy[:, 0].min() < -tol or xy[:, 1].min() < -tol or xy[:, 0].max() > w + tol or xy[:, 1].max() > h + tol:
+            bad.append(f"robot {tr.robot} leaves the domain")
+        seg = np.diff(xy, axis=0)
+        steps = np.linalg.norm(seg, axis=1)
+        if steps.size and steps.max() > t.step * (1 + 1e-9) + tol:
+            bad.append(f"robot {tr.robot} exceeds its speed")
+        if t.motion == "diff_drive" and steps.size > 1:
+            heading = np.arctan2(seg[:, 1], seg[:, 0])
+            turn = np.abs(np.angle(np.exp(1j * np.diff(heading))))
+            moving = steps[1:] > 1e-9 * t.step
+            if np.any(turn[moving] > t.curvature * steps[1:][moving] * (1 + 1e-6) + 1e-9):
+                bad.append(f"robot {tr.robot} turns tighter than its max_curvature")
+    return bad
+
+
+def make_result(
+    problem: Problem,
+    *,
+    method: str,
+    planner: str,
+    positions: Sequence[Array],
+    starts: Array,
+    refs: Sequence[dict[str, Any]],
+    how: str,
+    iterations: int = 0,
+    wall_s: float = 0.0,
+    timings: dict[str, float] | None = None,
+    screened: int = 0,
+    status: str = "converged",
+    problems: Sequence[str] = (),
+    info: dict[str, Any] | None = None,
+) -> PlanResult:
+    """Check, score and package paths (one ``(T, 2)`` per robot, team order) as a :class:`PlanResult`.
+
+    ``status`` is the optimiser's verdict for a valid plan (``converged``, ``max_iterations``,
+    ``time_limit``); it becomes ``failed`` when a check fails or ``problems`` is not empty.
+    """
+    trajs = []
+    counters: dict[int, int] = {}
+    for r, xy in enumerate(positions):
+        ti = problem.robot_type[r]
+        idx = counters.get(ti, 0)
+        counters[ti] = idx + 1
+        trajs.append(Trajectory(problem.types[ti].name, idx, r, np.asarray(xy, dtype=np.float64), dict(refs[r])))
+    found = list(problems) + check_paths(problem, trajs)
+    try:
+        check_starts(problem, starts)
+    except InfeasibleTeamError as exc:
+        found.append(str(exc))
+    filters = [problem.types[ti].filter for ti in problem.robot_type]
+    probs = [problem.types[ti].detection_prob for ti in problem.robot_type]
+    finite = all(np.all(np.isfinite(p)) for p in positions)
+    if finite:
+        team = footprint_metric(problem.basis, problem.phi, list(positions), filters, probs)
+        point = ergodic_metric(problem.basis, problem.phi, list(positions))
+        score, parts = score_paths(problem, problem_objective(problem, boundary=False), positions)
+    else:
+        team = point = score = math.nan
+        parts = {}
+    ok = math.isfinite(team) and math.isfinite(score) and not found
+    final_status = status if ok else "failed"
+    message = how + ("" if ok else "; " + "; ".join(found))
+    times = np.arange(problem.horizon_steps, dtype=np.float64) * problem.dt
+    return PlanResult(
+        method,
+        ok,
+        final_status,
+        message,
+        team,
+        point,
+        iterations,
+        wall_s,
+        np.asarray(starts, dtype=np.float64),
+        trajs,
+        times,
+        planner,
+        dict(timings or {}),
+        screened,
+        dict(info or {}),
+        domain_area=problem.basis.width * problem.basis.height,
+        objective=problem.objective,
+        objective_value=score,
+        objective_terms={k: float(v) for k, v in parts.items()},
+        n_coefficients=problem.basis.K,
+    )

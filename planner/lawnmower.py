@@ -1,0 +1,292 @@
+"""The lawnmower baseline: a boustrophedon sweep of the box holding most of the map's mass.
+
+What a response team would fly without an optimiser, and what the optimised plans are compared with:
+
+- the box: the axis-aligned box holding ``mass`` (default 90%) of the map, trimmed by equal quantiles of
+  the two marginals (:func:`mass_box`);
+- one strip per robot: the box is cut across the lanes into strips whose widths are proportional to each
+  robot's sweep rate (speed x lane spacing), robots taking the strips in the order of their starts along
+  the cut (no two transits cross);
+- lanes ``0.95 x 2 r`` apart (``r`` the evaluator's detection radius of the robot's sensor), swept at full
+  speed, back and forth; when the strip is done the robot sweeps it again in reverse;
+- each robot transits straight from its start to the nearest corner of its strip's lane pattern;
+- integrators follow the polyline exactly (one step of ``max_speed x dt`` per sample); diff-drive robots
+  follow it by pure pursuit with every turn within ``max_curvature`` (lanes kept ``2 / max_curvature`` in
+  from the domain's edges so the turns stay inside);
+- the orientation of the lanes (along x or along y) is the one the detection model ranks better.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from planner.checks import make_result
+from planner.problem import Problem, build_problem
+from planner.result import PlanResult
+from planner.spec import ProblemSpec
+
+Array = NDArray[np.float64]
+
+
+def mass_box(grid: Array, width: float, height: float, mass: float = 0.9) -> tuple[float, float, float, float]:
+    """``(x0, x1, y0, y1)``: the box holding ``mass`` of the map, trimmed by equal marginal quantiles.
+
+    The grid's rows are bottom-up, values at cell centres; the result is in domain units.
+    """
+    g = np.asarray(grid, dtype=np.float64)
+    g = g / g.sum()
+    ny, nx = g.shape
+    ex = np.linspace(0.0, width, nx + 1)
+    ey = np.linspace(0.0, height, ny + 1)
+    cx = np.r_[0.0, np.cumsum(g.sum(axis=0))]
+    cy = np.r_[0.0, np.cumsum(g.sum(axis=1))]
+
+    def overlap(edges: Array, lo: float, hi: float) -> Array:
+        out: Array = np.clip(np.minimum(edges[1:], hi) - np.maximum(edges[:-1], lo), 0.0, None) / np.diff(edges)
+        return out
+
+    def box(q: float) -> tuple[float, float, float, float]:
+        x0, x1 = np.interp([q, 1.0 - q], cx, ex)
+        y0, y1 = np.interp([q, 1.0 - q], cy, ey)
+        return float(x0), float(x1), float(y0), float(y1)
+
+    def held(q: float) -> float:
+        x0, x1, y0, y1 = box(q)
+        return float(overlap(ey, y0, y1) @ g @ overlap(ex, x0, x1))
+
+    lo, hi = 0.0, 0.5 - 1e-9
+    if held(0.0) <= mass:
+        return box(0.0)
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if held(mid) >= mass:
+            lo = mid
+        else:
+            hi = mid
+    return box(lo)
+
+
+def _follow_integrator(poly: Array, step: float, n: int) -> Array:
+    seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
+    s = np.r_[0.0, np.cumsum(seg)]
+    at = np.minimum(np.arange(n) * step * (1.0 - 1e-12), s[-1])
+    return np.stack([np.interp(at, s, poly[:, 0]), np.interp(at, s, poly[:, 1])], axis=1)
+
+
+def _follow_diff_drive(poly: Array, step: float, kappa: float, n: int) -> Array:
+    """Pure pursuit of a polyline at full speed, every heading change within ``kappa x step``."""
+    seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
+    s = np.r_[0.0, np.cumsum(seg)]
+    dense_s = np.arange(0.0, s[-1] + 0.25 * step, 0.5 * step)
+    dense = np.stack([np.interp(dense_s, s, poly[:, 0]), np.interp(dense_s, s, poly[:, 1])], axis=1)
+    look = max(1.5 / kappa, 3.0 * step)
+    look_i = max(1, int(round(look / (0.5 * step))))
+    out = np.empty((n, 2))
+    pos = poly[0].copy()
+    out[0] = pos
+    k = 0
+    target = dense[min(len(dense) - 1, look_i)]
+    theta = math.atan2(target[1] - pos[1], target[0] - pos[0])
+    first = True
+    for t in range(1, n):
+        hi = min(len(dense), k + 4 * look_i)
+        d2 = np.sum((dense[k:hi] - pos) ** 2, axis=1)
+        k = k + int(np.argmin(d2))
+        target = dense[min(len(dense) - 1, k + look_i)]
+        want = math.atan2(target[1] - pos[1], target[0] - pos[0])
+        turn = math.remainder(want - theta, 2.0 * math.pi)
+        if not first:
+            turn = max(-kappa * step, min(kappa * step, turn))
+        theta += 0.0 if first else turn
+        first = False
+        pos = pos + step * np.array([math.cos(theta), math.sin(theta)])
+        out[t] = pos
+    return out
+
+
+def _lanes(a0: float, a1: float, b0: float, b1: float, spacing: float) -> list[tuple[float, float, float]]:
+    """Lanes ``(a, b_from, b_to)`` covering ``[a0, a1]`` at most ``spacing`` apart, alternating direction."""
+    n = max(1, math.ceil((a1 - a0) / spacing - 1e-9))
+    gap = (a1 - a0) / n
+    out = []
+    for i in range(n):
+        a = a0 + (i + 0.5) * gap
+        out.append((a, b0, b1) if i % 2 == 0 else (a, b1, b0))
+    return out
+
+
+def _pattern(lanes: list[tuple[float, float, float]], along_x: bool) -> Array:
+    pts = []
+    for a, b_from, b_to in lanes:
+        pts.append((b_from, a) if along_x else (a, b_from))
+        pts.append((b_to, a) if along_x else (a, b_to))
+    return np.array(pts, dtype=np.float64)
+
+
+def _strip_pattern(start: Array, pattern: Array) -> Array:
+    """The pattern entered at the corner nearest ``start`` (reversed or mirrored as needed)."""
+    options = [pattern, pattern[::-1]]
+    # mirror each lane's direction: swap the two ends of every lane
+    mirrored = pattern.reshape(-1, 2, 2)[:, ::-1, :].reshape(-1, 2)
+    options += [mirrored, mirrored[::-1]]
+    return min(options, key=lambda p: float(np.linalg.norm(p[0] - start)))
+
+
+def _robot_path(problem: Problem, robot: int, start: Array, pattern: Array) -> Array:
+    t = problem.types[problem.robot_type[robot]]
+    n = problem.horizon_steps
+    need = (n + 4) * t.step + 4.0 / max(t.curvature, 1e-300) if t.motion == "diff_drive" else (n + 4) * t.step
+    sweep = _strip_pattern(start, pattern)
+    pieces = [start[None, :], sweep]
+    length = float(np.linalg.norm(sweep[0] - start)) + float(np.sum(np.linalg.norm(np.diff(sweep, axis=0), axis=1)))
+    forward = False
+    guard = 0
+    while length < need and guard < 100_000:
+        nxt = sweep if forward else sweep[::-1]
+        pieces.append(nxt)
+        length += float(np.sum(np.linalg.norm(np.diff(nxt, axis=0), axis=1))) + 1e-12
+        forward = not forward
+        guard += 1
+    poly = np.concatenate(pieces)
+    keep = np.r_[True, np.any(np.abs(np.diff(poly, axis=0)) > 0, axis=1)]
+    poly = poly[keep]
+    if len(poly) < 2:
+        return np.repeat(start[None, :], n, axis=0)
+    if t.motion == "diff_drive":
+        return _follow_diff_drive(poly, t.step, t.curvature, n)
+    return _follow_integrator(poly, t.step, n)
+
+
+def _layout(
+    problem: Problem, robots: Sequence[int], anchors: Array, along_x: bool, box: tuple[float, float, float, float]
+) -> list[Array]:
+    """Each robot's lane pattern (polyline of lane ends) for one orientation."""
+    w, h = problem.basis.width, problem.basis.height
+    x0, x1, y0, y1 = box
+    # a: the coordinate across the lanes (cut into strips), b: along the lanes
+    a0, a1, b0, b1 = (y0, y1, x0, x1) if along_x else (x0, x1, y0, y1)
+    la, lb = (h, w) if along_x else (w, h)
+    types = [problem.types[problem.robot_type[r]] for r in robots]
+    spacing = [0.95 * 2.0 * t.radius for t in types]
+    rate = np.array([t.step * sp for t, sp in zip(types, spacing, strict=True)])
+    order = sorted(range(len(robots)), key=lambda i: (float(anchors[i][1] if along_x else anchors[i][0]), i))
+    edges = a0 + (a1 - a0) * np.r_[0.0, np.cumsum(rate[order]) / rate.sum()]
+    patterns: list[Array] = [np.zeros((0, 2))] * len(robots)
+    for slot, i in enumerate(order):
+        t = types[i]
+        lo, hi = float(edges[slot]), float(edges[slot + 1])
+        blo, bhi = b0, b1
+        if t.motion == "diff_drive":
+            m = min(2.0 / t.curvature, 0.25 * min(la, lb))
+            lo, hi = max(lo, m), min(hi, la - m)
+            blo, bhi = max(blo, m), min(bhi, lb - m)
+            if hi < lo:
+                lo = hi = 0.5 * (lo + hi)
+            if bhi < blo:
+                blo = bhi = 0.5 * (blo + bhi)
+        patterns[i] = _pattern(_lanes(lo, hi, blo, bhi, spacing[i]), along_x)
+    return patterns
+
+
+def sweep_paths(
+    problem: Problem, robots: Sequence[int], starts: Array, *, mass: float = 0.9, orientation: str = "auto"
+) -> list[Array]:
+    """Lawnmower paths ``(T, 2)`` of the given robots (team indices) from ``starts`` ``(n, 2)``.
+
+    ``orientation``: ``"x"`` (lanes along x), ``"y"`` or ``"auto"`` (the one the detection model ranks
+    better; see the module docstring).
+    """
+    starts = np.asarray(starts, dtype=np.float64).reshape(-1, 2)
+    box = mass_box(problem.grid, problem.basis.width, problem.basis.height, mass)
+    options = ["x", "y"] if orientation == "auto" else [orientation]
+    best: tuple[float, list[Array]] | None = None
+    for o in options:
+        patterns = _layout(problem, robots, starts, o == "x", box)
+        paths = [_robot_path(problem, r, starts[i], patterns[i]) for i, r in enumerate(robots)]
+        if len(options) == 1:
+            return paths
+        j = problem.detection_model().value([(problem.robot_type[r], p) for r, p in zip(robots, paths, strict=True)])
+        if best is None or j < best[0]:
+            best = (j, paths)
+    assert best is not None
+    return best[1]
+
+
+def plan_lawnmower(
+    problem: Problem | ProblemSpec,
+    starts: ArrayLike | None = None,
+    *,
+    mass: float = 0.9,
+    orientation: str = "auto",
+) -> PlanResult:
+    """The lawnmower baseline as a plan (see the module docstring).
+
+    Parameters
+    ----------
+    problem : Problem or ProblemSpec
+    starts : (N, 2) array-like, optional
+        One start per robot in team order (domain units), e.g. the starts of a plan to compare with.
+        Default: the problem's ``starts``; without them each robot starts at the allowed point nearest to
+        its strip.
+    mass : float
+        Share of the map's mass the swept box holds.
+    orientation : {"auto", "x", "y"}
+        Direction of the lanes.
+
+    Returns
+    -------
+    PlanResult
+        ``method`` and ``planner`` are ``"lawnmower"``; scored and checked like any plan.
+    """
+    t0 = time.perf_counter()
+    if isinstance(problem, ProblemSpec):
+        problem = build_problem(problem)
+    robots = list(range(problem.n_robots))
+    if starts is None and problem.spec.starts is not None:
+        starts = problem.spec.starts
+    refs: list[dict[str, object]]
+    if starts is not None:
+        st = np.asarray(starts, dtype=np.float64).reshape(-1, 2)
+        if st.shape[0] != problem.n_robots:
+            raise ValueError(f"starts has {st.shape[0]} points, the team has {problem.n_robots} robots")
+        refs = [{"kind": "fixed"} for _ in robots]
+        how = "lawnmower sweep of the 90%-mass box from the given starts"
+    else:
+        st, refs = _nearest_starts(problem, mass, orientation)
+        how = "lawnmower sweep of the 90%-mass box from the allowed starts nearest each strip"
+    paths = sweep_paths(problem, robots, st, mass=mass, orientation=orientation)
+    wall = time.perf_counter() - t0
+    return make_result(
+        problem,
+        method="lawnmower",
+        planner="lawnmower",
+        positions=paths,
+        starts=st,
+        refs=refs,
+        how=how,
+        wall_s=wall,
+        timings={"total_s": wall},
+    )
+
+
+def _nearest_starts(problem: Problem, mass: float, orientation: str) -> tuple[Array, list[dict[str, object]]]:
+    """Starts for robots without given ones: the allowed point nearest to the entry of each one's strip."""
+    robots = list(range(problem.n_robots))
+    anchors = np.array([np.mean([o.point for o in problem.types[ti].options], axis=0) for ti in problem.robot_type])
+    box = mass_box(problem.grid, problem.basis.width, problem.basis.height, mass)
+    along_x = orientation != "y"
+    patterns = _layout(problem, robots, anchors, along_x, box)
+    starts = np.empty((len(robots), 2))
+    refs: list[dict[str, object]] = []
+    for i, r in enumerate(robots):
+        entry = _strip_pattern(anchors[i], patterns[i])[0]
+        t = problem.types[problem.robot_type[r]]
+        best = min(t.places, key=lambda pl: float(np.linalg.norm(pl.nearest(entry) - entry)))
+        starts[i] = best.nearest(entry)
+        refs.append({"kind": best.kind, "index": best.index})
+    return starts, refs

@@ -1,0 +1,241 @@
+"""The objective as a weighted sum of terms, each a function of the sample positions with its gradient.
+
+A :class:`Term` sees the positions of every block of robots at one time level (``(2, n, S)`` per block,
+x then y, inside the domain for integrators, as the robots will drive them) and returns its value and
+``d value / d positions`` in the same layout. :class:`~planner.trajectory.Program` rolls the controls out,
+hands the positions to the :class:`Objective` and takes the gradient back through the rollout, so a
+new consideration (a no-go zone as a smooth penalty, a return to the start, a per-type endurance limit) is
+one more term, not a change to the runner.
+
+Terms here:
+
+- :class:`ErgodicTerm`: ``E x W x H``, the team's footprint-aware ergodic metric (scale-free);
+- :class:`PrefixErgodicTerm`: the ergodic metric of the first 1/8, 1/4, 1/2 and all of the horizon,
+  equal weights (used for a warm start that visits the information early);
+- :class:`DetectionTerm`: ``J``, the detection model's expected time to first detection over the horizon
+  (:mod:`planner.detection`);
+- :class:`BoundaryTerm`: a quadratic penalty keeping diff-drive robots inside a slightly shrunk domain
+  (a *constraint*: left out of the objective value plans are compared by).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planner.basis import Basis, PointSet, point_set
+from planner.detection import DetectionModel
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class BlockLayout:
+    """What a term knows about one block of robots: their type, motion model and number."""
+
+    type_index: int
+    motion: str
+    n: int
+
+
+@dataclass(frozen=True)
+class Level:
+    """One time level: ``steps`` coarse steps (``steps + 1`` samples per robot), each ``factor`` fine ones."""
+
+    factor: int
+    steps: int
+    horizon_steps: int
+    blocks: tuple[BlockLayout, ...]
+
+    @property
+    def n_robots(self) -> int:
+        """Robots in all blocks."""
+        return sum(b.n for b in self.blocks)
+
+
+class Term(Protocol):
+    """One part of the objective."""
+
+    name: str
+    constraint: bool
+
+    def value_and_grad(self, level: Level, positions: Sequence[Array]) -> tuple[float, list[Array]]:
+        """Value and gradient (one ``(2, n, S)`` array per block) at ``positions`` (same layout)."""
+        ...
+
+
+def _flat(pos: Array) -> Array:
+    out: Array = pos.reshape(2, -1).T
+    return out
+
+
+@dataclass
+class ErgodicTerm:
+    """``E x W x H`` of the blocks against ``target`` (team coefficients ``sum_b w_b (x) s_b``).
+
+    ``weights[type]`` is what one robot's time-averaged coefficients contribute (its footprint filter over
+    the team's detection probability, :meth:`planner.problem.Problem.weight`).
+    """
+
+    basis: Basis
+    target: Array
+    weights: Mapping[int, Array]
+    method: str = "auto"
+    name: str = "ergodic"
+    constraint: bool = False
+
+    def coefficients(self, level: Level, positions: Sequence[Array]) -> tuple[Array, list[PointSet]]:
+        """Team coefficients and the prepared point sets (reused by the gradient)."""
+        c = np.zeros_like(self.target)
+        inv_s = 1.0 / (level.steps + 1)
+        sets = []
+        for b, pos in zip(level.blocks, positions, strict=True):
+            ps = point_set(self.basis, _flat(pos), self.method)
+            c += self.weights[b.type_index] * ps.coefficients() * inv_s
+            sets.append(ps)
+        return c, sets
+
+    def value_and_grad(self, level: Level, positions: Sequence[Array]) -> tuple[float, list[Array]]:
+        """See :class:`Term`."""
+        basis = self.basis
+        scale = basis.width * basis.height
+        c, sets = self.coefficients(level, positions)
+        diff = c - self.target
+        value = scale * float(np.sum(basis.lam * diff * diff))
+        gc = (2.0 * scale / (level.steps + 1)) * basis.lam * diff
+        grads = []
+        for b, pos, ps in zip(level.blocks, positions, sets, strict=True):
+            g = ps.gradient(gc * self.weights[b.type_index])
+            grads.append(g.reshape(pos.shape))
+        return value, grads
+
+
+@dataclass
+class PrefixErgodicTerm:
+    """Mean of ``E x W x H`` over the prefixes ``[0, f T)`` of the horizon, ``f`` in ``fractions``."""
+
+    basis: Basis
+    target: Array
+    weights: Mapping[int, Array]
+    fractions: tuple[float, ...] = (0.125, 0.25, 0.5, 1.0)
+    method: str = "auto"
+    name: str = "prefix_ergodic"
+    constraint: bool = False
+
+    def value_and_grad(self, level: Level, positions: Sequence[Array]) -> tuple[float, list[Array]]:
+        """See :class:`Term`."""
+        basis = self.basis
+        scale = basis.width * basis.height
+        n_s = level.steps + 1
+        ends = sorted({max(1, min(n_s, round(f * n_s))) for f in self.fractions})
+        bounds = [0, *ends]
+        seg_sets: list[list[PointSet]] = []
+        seg_c: list[list[Array]] = []
+        for b, pos in zip(level.blocks, positions, strict=True):
+            sets: list[PointSet] = []
+            cs: list[Array] = []
+            for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
+                ps = point_set(basis, _flat(np.ascontiguousarray(pos[:, :, lo:hi])), self.method)
+                sets.append(ps)
+                cs.append(self.weights[b.type_index] * ps.coefficients())
+            seg_sets.append(sets)
+            seg_c.append(cs)
+        w = 1.0 / len(ends)
+        value = 0.0
+        # adjoint of each prefix, then of each segment (sum over the prefixes that contain it)
+        adj_prefix = []
+        for j, tau in enumerate(ends):
+            c = sum(seg_c[bi][s] for bi in range(len(level.blocks)) for s in range(j + 1)) / tau
+            diff = c - self.target
+            value += w * scale * float(np.sum(basis.lam * diff * diff))
+            adj_prefix.append((2.0 * w * scale / tau) * basis.lam * diff)
+        grads = []
+        for bi, (b, pos) in enumerate(zip(level.blocks, positions, strict=True)):
+            g = np.zeros_like(pos)
+            for s, (lo, hi) in enumerate(zip(bounds[:-1], bounds[1:], strict=True)):
+                a = sum(adj_prefix[j] for j in range(s, len(ends)))
+                gs = seg_sets[bi][s].gradient(a * self.weights[b.type_index])
+                g[:, :, lo:hi] = gs.reshape(2, b.n, hi - lo)
+            grads.append(g)
+        return value, grads
+
+
+@dataclass
+class DetectionTerm:
+    """``J``: the detection model's expected time to first detection over the horizon (0..1)."""
+
+    model: DetectionModel
+    name: str = "detection"
+    constraint: bool = False
+
+    def value_and_grad(self, level: Level, positions: Sequence[Array]) -> tuple[float, list[Array]]:
+        """See :class:`Term`."""
+        samples = [(b.type_index, np.moveaxis(pos, 0, -1)) for b, pos in zip(level.blocks, positions, strict=True)]
+        value, grads = self.model.value_and_grad(samples, level.steps, level.factor)
+        return value, [np.moveaxis(g, -1, 0) for g in grads]
+
+
+@dataclass
+class BoundaryTerm:
+    """Quadratic penalty for diff-drive samples outside the domain shrunk by ``margin`` (a constraint)."""
+
+    width: float
+    height: float
+    weight: float = 50.0
+    name: str = "boundary"
+    constraint: bool = True
+
+    @property
+    def margin(self) -> float:
+        """Inset of the penalised domain (domain units): 0.5% of the shorter side."""
+        return 0.005 * min(self.width, self.height)
+
+    def value_and_grad(self, level: Level, positions: Sequence[Array]) -> tuple[float, list[Array]]:
+        """See :class:`Term`."""
+        lo = self.margin
+        hi = np.array([self.width, self.height])[:, None, None] - self.margin
+        scale = self.weight / (level.n_robots * (level.steps + 1) * min(self.width, self.height) ** 2)
+        value = 0.0
+        grads = []
+        for b, pos in zip(level.blocks, positions, strict=True):
+            if b.motion != "diff_drive":
+                grads.append(np.zeros_like(pos))
+                continue
+            viol = np.minimum(pos - lo, 0.0) + np.maximum(pos - hi, 0.0)
+            value += scale * float(np.sum(viol * viol))
+            grads.append(2.0 * scale * viol)
+        return value, grads
+
+
+@dataclass
+class Objective:
+    """A weighted sum of terms."""
+
+    terms: list[tuple[float, Term]] = field(default_factory=list)
+
+    def value_and_grad(self, level: Level, positions: Sequence[Array]) -> tuple[float, list[Array], dict[str, float]]:
+        """Total value, its gradient per block, and each term's (unweighted) value by name."""
+        total = 0.0
+        grads = [np.zeros_like(p) for p in positions]
+        parts: dict[str, float] = {}
+        for weight, term in self.terms:
+            if weight == 0.0:
+                continue
+            v, g = term.value_and_grad(level, positions)
+            parts[term.name] = v
+            total += weight * v
+            for acc, gi in zip(grads, g, strict=True):
+                acc += weight * gi
+        return total, grads, parts
+
+    def score(self, parts: Mapping[str, float]) -> float:
+        """The objective without its constraint terms: what plans are compared by."""
+        return sum(w * parts.get(t.name, 0.0) for w, t in self.terms if not t.constraint)
+
+    def term(self, name: str) -> Term | None:
+        """The term called ``name``, if any."""
+        return next((t for _, t in self.terms if t.name == name), None)

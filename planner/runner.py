@@ -1,0 +1,562 @@
+"""The schedule and the runner: optimisation jobs through coarse-to-fine time levels, screening, halving.
+
+A *job* optimises the paths of a set of seats (robots at their starts) for an objective through the
+levels of a schedule. At its first level it tries several initial paths (``options.initial_paths``:
+small random steps, a sweep of the high-information box, a prefix-ergodic warm start) and keeps the one
+the objective ranks best; every later level starts from the previous one's controls, repeated. Each level
+stops on ``tolerance`` (the objective fell by less than that fraction per iteration over the last 10
+iterations), on L-BFGS-B's own tests, on its iteration cap or on the run's deadline.
+
+Progress is counted in *units*: one unit per budgeted L-BFGS iteration of a level (a level that stops
+early is topped up to its budget when it ends). The methods (:mod:`planner.methods`) declare the units of
+each stage from the same helpers the work uses (:meth:`Runner.job_units`, :meth:`Runner.halving_units`),
+so the bar can be checked: :class:`Tracker` records any work beyond a stage's declared units
+(``overflow``) and any declared work not done (``shortfall``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planner.checks import problem_objective, score_paths
+from planner.lawnmower import sweep_paths
+from planner.objective import BoundaryTerm, ErgodicTerm, Objective, PrefixErgodicTerm, Term
+from planner.problem import Problem
+from planner.result import PlanProgress
+from planner.starts import Seat
+from planner.trajectory import Block, LevelResult, Program, StartVar, n_steps, refine_params
+
+Array = NDArray[np.float64]
+Callback = Callable[[PlanProgress], None]
+
+
+class Cancelled(Exception):
+    """Raised inside the planner when the callback asked to stop."""
+
+
+# --------------------------------------------------------------------------------------------------
+# progress
+# --------------------------------------------------------------------------------------------------
+
+
+class Tracker:
+    """Counts work units against the declared total and calls the user's callback (throttled)."""
+
+    def __init__(self, callback: Callback | None, interval_s: float) -> None:
+        self.callback = callback
+        self.total = 1
+        self.done = 0
+        self.cap = 0
+        self.overflow = 0
+        self.shortfall = 0
+        self.interval = interval_s
+        self.last = -math.inf
+        self.fraction = 0.0
+        self.best: float | None = None
+        self.iterations = 0
+        self.stages: dict[str, int] = {}
+
+    def report(self, stage: str, message: str, force: bool = False) -> None:
+        """Call the callback (at most every ``interval`` seconds unless ``force``)."""
+        if self.callback is None:
+            return
+        now = time.perf_counter()
+        if not force and now - self.last < self.interval:
+            return
+        self.last = now
+        self.fraction = max(self.fraction, min(1.0, self.done / max(1, self.total)))
+        self.callback(PlanProgress(self.fraction, stage, message, self.best))
+
+    @contextmanager
+    def stage(self, name: str, units: int) -> Iterator[None]:
+        """Run a stage declared to cost ``units``; on exit the count is set to the stage's end."""
+        self.cap = self.done + units
+        self.stages[name] = self.stages.get(name, 0) + units
+        try:
+            yield
+        finally:
+            self.shortfall += max(0, self.cap - self.done)
+            self.done = self.cap
+
+    def tick(self, n: int = 1) -> None:
+        """Count ``n`` units of work (beyond the stage's declared units they count as overflow)."""
+        room = max(0, self.cap - self.done)
+        used = min(room, n)
+        self.done += used
+        self.overflow += n - used
+
+
+# --------------------------------------------------------------------------------------------------
+# levels, groups, jobs and solutions
+# --------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class LevelSpec:
+    """One level of a schedule: time factor, iteration cap and stopping tolerance."""
+
+    factor: int
+    iterations: int
+    tolerance: float
+
+
+@dataclass
+class Group:
+    """Seats optimised together for one objective (the whole team, or one type under spectral planning)."""
+
+    seats: list[Seat]
+    objective: Objective
+    refine: bool = False
+
+
+@dataclass
+class Solution:
+    """A finished job: its program at the finest level, parameters and scores."""
+
+    program: Program
+    x: Array
+    seats: list[Seat]
+    objective: Objective
+    result: LevelResult
+    initial: str = ""
+
+    @property
+    def score(self) -> float:
+        """The objective without its constraint terms."""
+        return self.result.score
+
+
+@dataclass
+class Job:
+    """An optimisation in progress: its seats, blocks and the state after the last level."""
+
+    group: Group
+    blocks: list[Block]
+    start_vars: list[StartVar]
+    by_type: dict[int, list[Seat]]
+    x: Array | None = None
+    prog: Program | None = None
+    result: LevelResult | None = None
+    initial: str = ""
+
+    def solution(self) -> Solution:
+        """The job's current state as a solution."""
+        assert self.prog is not None and self.x is not None and self.result is not None
+        return Solution(self.prog, self.x, self.group.seats, self.group.objective, self.result, self.initial)
+
+
+def spectral_targets(problem: Problem) -> list[Array]:
+    """Split the map's spectrum between robot types (the spectral allocation).
+
+    Type ``j`` (``n_j`` robots, per-robot coefficient weight ``w_j(k) = p_j F_j(k) / sum_i p_i`` with
+    ``F_j`` its footprint's low-pass filter) gets ``phi_j(k) = a_j(k) phi(k)`` with
+    ``a_j(k) = n_j w_j(k)^2 / sum_l n_l w_l(k)^2``. This is the split that asks the least total effort:
+    a robot of type ``j`` must reach time-averaged coefficient ``u_j`` to deliver ``n_j w_j u_j``, and
+    minimising ``sum_j n_j u_j^2`` subject to ``sum_j n_j w_j u_j = phi`` gives ``u_j`` proportional to
+    ``w_j``, hence the shares above. Wide footprints (large ``sigma``) have ``w_j -> 0`` at high
+    frequencies, so the fine band goes to narrow sensors and the coarse band is shared by count and
+    fidelity; the shares sum to one, so if each type reproduces its band the team reproduces the map.
+    """
+    ws = [problem.weight(t) for t in problem.types]
+    num = [t.count * w * w for t, w in zip(problem.types, ws, strict=True)]
+    den = np.sum(num, axis=0)
+    den = np.where(den > 0, den, 1.0)
+    return [n / den * problem.phi for n in num]
+
+
+def schedule(horizon_steps: int, levels: int, iterations: int, tolerance: float) -> list[LevelSpec]:
+    """Coarse-to-fine levels (factors ``2^(levels-1) .. 1``, skipping levels with fewer than 16 steps).
+
+    The finest level gets ``iterations``, coarser ones half (at least 10); every level stops on
+    ``tolerance``.
+    """
+    out = []
+    for lv in range(levels - 1, -1, -1):
+        f = 2**lv
+        if f > 1 and n_steps(horizon_steps, f) < 16:
+            continue
+        out.append(LevelSpec(f, iterations if f == 1 else max(10, iterations // 2), tolerance))
+    return out
+
+
+def screening_factor(problem: Problem) -> int:
+    """The screening level's time factor: the coarsest at which the objective still ranks like the fine one.
+
+    Ergodic: samples at most 0.6 rad apart in phase at the highest frequency that matters for the
+    ranking (index ``min(K, 20) - 1``; finer indices carry little weight). Detection: samples at most
+    1.5 kernel widths apart along every type's path. At least 24 steps per robot, at most 16.
+    """
+    t = problem.horizon_steps
+    basis = problem.basis
+    k_rank = (min(basis.K, 20) - 1) * np.pi / min(basis.width, basis.height)
+    step = max(ty.step for ty in problem.types)
+    detection = problem.objective == "detection"
+    kernels = [ty.kernel for ty in problem.types] if detection else []
+
+    def fine_enough(f: int) -> bool:
+        if detection:
+            return all(f * k.step <= 1.5 * k.sigma for k in kernels)
+        return bool(k_rank * step * f <= 0.6)
+
+    f = 1
+    while f < 16 and fine_enough(2 * f) and n_steps(t, 2 * f) >= 24:
+        f *= 2
+    return f
+
+
+class Runner:
+    """Holds a problem, its progress tracker and deadline, and runs jobs for one planning run."""
+
+    def __init__(self, problem: Problem, tracker: Tracker, deadline: float | None = None) -> None:
+        self.p = problem
+        self.tracker = tracker
+        self.deadline = deadline
+        self.opts = problem.spec.options
+        o = self.opts
+        self.schedule = schedule(problem.horizon_steps, o.levels, o.max_iterations, o.tolerance)
+        self.screen_schedule = [LevelSpec(screening_factor(problem), o.screen_iterations, o.tolerance)]
+        self.inits: list[str] = list(dict.fromkeys(o.initial_paths))
+        self.screen_inits: list[str] = self.inits[:1]
+        self.targets = spectral_targets(problem)
+        n_types = len(problem.types)
+        self.spectral = n_types > 1 and o.heterogeneous == "spectral" and problem.objective == "ergodic"
+        self.n_groups = n_types if self.spectral else 1
+        self.screened = 0
+        self.nonfinite = False
+        self.timed_out = False
+        self.hit_limit = False
+        self.weights = {ti: problem.weight(t) for ti, t in enumerate(problem.types)}
+        self.any_diff_drive = any(t.motion == "diff_drive" for t in problem.types)
+        self.scoring = problem_objective(problem, boundary=False)
+
+    # ---- objectives --------------------------------------------------------------------------------
+    def objective(self, target: Array | None = None) -> Objective:
+        """The problem's objective against an ergodic ``target`` (default: the whole map's ``phi``)."""
+        return problem_objective(self.p, target)
+
+    def prefix_objective(self, target: Array) -> Objective:
+        """The prefix-weighted ergodic objective the ``prefix`` warm start optimises."""
+        p = self.p
+        terms: list[tuple[float, Term]] = [
+            (1.0, PrefixErgodicTerm(p.basis, target, self.weights, method=self.opts.coefficients))
+        ]
+        if self.any_diff_drive:
+            terms.append((1.0, BoundaryTerm(p.basis.width, p.basis.height, self.opts.boundary_weight)))
+        return Objective(terms)
+
+    def groups(self, seats: list[Seat], refine: bool = False) -> list[Group]:
+        """The seats as optimisation groups: the whole team, or one group per type on its spectral band."""
+        if not self.spectral:
+            return [Group(seats, self.objective(), refine)]
+        return [
+            Group([s for s in seats if s.type_index == ti], self.objective(self.targets[ti]), refine)
+            for ti in range(len(self.p.types))
+        ]
+
+    # ---- work units --------------------------------------------------------------------------------
+    def level_units(self, level: LevelSpec, inits: Sequence[str]) -> int:
+        """Units of one level of one job (the first level runs once per initial path, plus the warm start)."""
+        return level.iterations * (len(inits) + (1 if "prefix" in inits else 0))
+
+    def job_units(self, levels: Sequence[LevelSpec], inits: Sequence[str]) -> int:
+        """Units of one job through ``levels``."""
+        return sum(self.level_units(lv, inits if i == 0 else ["random"]) for i, lv in enumerate(levels))
+
+    def screen_units(self) -> int:
+        """Units of screening one assignment (all its groups)."""
+        return self.n_groups * self.job_units(self.screen_schedule, self.screen_inits)
+
+    def halving_units(self, n_candidates: int, protected: bool) -> int:
+        """Units of :meth:`best_of` with ``n_candidates`` candidates (and a protected one)."""
+        total = 0
+        alive = n_candidates
+        for i, lv in enumerate(self.schedule):
+            inits = self.inits if i == 0 else ["random"]
+            total += (alive + (1 if protected else 0)) * self.level_units(lv, inits) * self.n_groups
+            alive = max(1, math.ceil(alive / 2))
+        return total
+
+    # ---- one optimisation ------------------------------------------------------------------------
+    def start(self, group: Group) -> Job:
+        """Set up the optimisation of a group (starts refined inside triangles when ``group.refine``)."""
+        p = self.p
+        by_type: dict[int, list[Seat]] = {}
+        for s in sorted(group.seats, key=lambda s: s.robot):
+            by_type.setdefault(s.type_index, []).append(s)
+        start_vars: list[StartVar] = []
+        share_var: dict[int, int] = {}
+        blocks: list[Block] = []
+        for ti in sorted(by_type):
+            t = p.types[ti]
+            links: list[int | None] = []
+            for s in by_type[ti]:
+                if group.refine and s.triangle is not None:
+                    if s.share is not None and s.share in share_var:
+                        links.append(share_var[s.share])
+                        continue
+                    start_vars.append(StartVar.at(s.triangle, s.point, unit=t.step))
+                    links.append(len(start_vars) - 1)
+                    if s.share is not None:
+                        share_var[s.share] = len(start_vars) - 1
+                else:
+                    links.append(None)
+            starts = np.array([s.point for s in by_type[ti]], dtype=np.float64)
+            blocks.append(Block(ti, t.motion, t.step, t.curvature, starts, links))
+        return Job(group, blocks, start_vars, by_type)
+
+    def _program(self, job: Job, factor: int, objective: Objective | None = None) -> Program:
+        p = self.p
+        return Program(
+            job.blocks,
+            job.start_vars,
+            p.horizon_steps,
+            factor,
+            objective or job.group.objective,
+            p.basis.width,
+            p.basis.height,
+        )
+
+    def _stop(self) -> bool:
+        return self.deadline is not None and time.perf_counter() > self.deadline
+
+    def _run_level(self, prog: Program, x0: Array, level: LevelSpec, stage: str, message: str) -> LevelResult:
+        tracker = self.tracker
+
+        def progress(nit: int, fun: float) -> None:
+            tracker.iterations += 1
+            if nit <= level.iterations:
+                tracker.tick()
+            tracker.report(stage, message)
+
+        done_before = tracker.done
+        res = prog.optimize(x0, level.iterations, progress, tolerance=level.tolerance, should_stop=self._stop)
+        # the level's budget is spent whatever stopped it
+        tracker.tick(max(0, level.iterations - (tracker.done - done_before)))
+        if res.cancelled:
+            raise Cancelled
+        if res.nonfinite or not math.isfinite(res.value):
+            self.nonfinite = True
+        if res.status == 3:
+            self.timed_out = True
+        return res
+
+    def _initial_params(self, job: Job, prog: Program, kind: str) -> list[Array]:
+        """Initial controls of every block for one kind of initial path."""
+        if kind == "sweep":
+            seats = [s for ti in sorted(job.by_type) for s in job.by_type[ti]]
+            robots = [s.robot for s in seats]
+            starts = np.array([s.point for s in seats])
+            paths = sweep_paths(self.p, robots, starts)
+            out = []
+            o = 0
+            for b in job.blocks:
+                xy = np.stack(paths[o : o + b.n])
+                o += b.n
+                out.append(controls_from_positions(b, xy, prog.m, prog.factor))
+            return out
+        return [self._random_controls(b, prog.m, job.by_type[b.type_index]) for b in job.blocks]
+
+    def _random_controls(self, block: Block, m: int, seats: list[Seat]) -> Array:
+        """Small random steps with a slight drift, seeded by problem seed and robot.
+
+        Robots that share a start drift apart in directions fanned over 90 degrees around the direction
+        to the map's centre of mass; without that, robots parked together stay together (a symmetric
+        saddle the optimiser does not leave).
+        """
+        keys = [tuple(np.round(s.point, 9).tolist()) for s in seats]
+        out_r = []
+        for j, s in enumerate(seats):
+            rng = np.random.default_rng([self.p.seed, s.robot, 7919])
+            same = [i for i, k in enumerate(keys) if k == keys[j]]
+            ang = _fan_angle(self.p.centre, s.point, same.index(j), len(same))
+            if block.motion == "integrator":
+                drift = 0.1 * np.array([[math.cos(ang)], [math.sin(ang)]])
+                out_r.append(rng.normal(0.0, 0.1, (2, m)) + drift)
+            else:
+                a = rng.normal(0.0, 0.1, m)
+                b = rng.normal(0.0, 0.3, m)
+                out_r.append(np.concatenate([[ang], a, b]))
+        if block.motion == "integrator":
+            return np.stack(out_r, axis=1)
+        return np.stack(out_r)
+
+    def advance(self, job: Job, level: LevelSpec, stage: str, inits: Sequence[str] | None = None) -> float:
+        """Run one level of a job (from its previous level, or from the best of the initial paths)."""
+        message = f"{stage}: time level {level.factor}"
+        if job.x is None or job.prog is None:
+            prog = self._program(job, level.factor)
+            best: tuple[float, LevelResult, str] | None = None
+            for kind in inits or self.inits:
+                if kind == "prefix":
+                    erg = job.group.objective.term("ergodic")
+                    target = erg.target if isinstance(erg, ErgodicTerm) else self.p.phi
+                    warm_prog = self._program(job, level.factor, self.prefix_objective(target))
+                    x_r = warm_prog.pack(self._initial_params(job, warm_prog, "random"))
+                    warm = self._run_level(warm_prog, x_r, level, stage, message + " (prefix warm start)")
+                    x0 = warm.x
+                else:
+                    x0 = prog.pack(self._initial_params(job, prog, kind))
+                res = self._run_level(prog, x0, level, stage, message + f" ({kind} initial path)")
+                if best is None or res.value < best[0]:
+                    best = (res.value, res, kind)
+            assert best is not None
+            job.result, job.initial = best[1], best[2]
+        else:
+            prev = job.prog
+            prog = self._program(job, level.factor)
+            params = [
+                refine_params(b, prev.block_params(job.x, bi), prog.m, prev.factor // level.factor)
+                for bi, b in enumerate(job.blocks)
+            ]
+            x0 = prog.pack(params)
+            x0[prog.start_offset :] = job.x[prev.start_offset :]
+            job.result = self._run_level(prog, x0, level, stage, message)
+        job.x, job.prog = job.result.x, prog
+        return job.result.value
+
+    def solve(
+        self, group: Group, levels: Sequence[LevelSpec], stage: str, inits: Sequence[str] | None = None
+    ) -> Solution:
+        """Optimise a group through every level of ``levels``."""
+        job = self.start(group)
+        for i, lv in enumerate(levels):
+            self.advance(job, lv, stage, inits if i == 0 else None)
+        return job.solution()
+
+    def solve_groups(self, groups: list[Group], stage: str = "refining") -> list[Solution]:
+        """Each group through the full schedule, finished (diff-drive paths pushed inside the domain)."""
+        sols = [self.solve(g, self.schedule, stage) for g in groups]
+        for s in sols:
+            self.hit_limit |= s.result.status == 1
+        return [self.finish(s) for s in sols]
+
+    def screen(self, groups: list[Group]) -> float:
+        """Score a start assignment by the objective a short coarse optimisation reaches."""
+        self.screened += 1
+        total = 0.0
+        for g in groups:
+            sol = self.solve(g, self.screen_schedule, "screening", self.screen_inits)
+            total += sol.result.value
+        best = self.tracker.best
+        if best is None or total < best:
+            self.tracker.best = total
+        return total
+
+    def best_of(
+        self, candidates: list[list[Group]], protected: list[Group] | None, stage: str = "refining"
+    ) -> list[Solution]:
+        """Successive halving over start assignments through the full schedule.
+
+        Every level runs for all surviving candidates, then the better half (by the summed objective) goes
+        on; the finest level runs for one or two of them. ``protected`` (the ``single_random``
+        assignment, planned exactly as that method plans it) runs every level and replaces the winner if
+        it ends better, so an optimised method never returns a plan worse than ``single_random``'s.
+        """
+        jobs = [[self.start(g) for g in groups] for groups in candidates]
+        pjobs = [self.start(g) for g in protected] if protected else []
+        alive = list(range(len(jobs)))
+        score = dict.fromkeys(alive, math.inf)
+        for li, lv in enumerate(self.schedule):
+            for c in alive:
+                score[c] = sum(self.advance(j, lv, stage) for j in jobs[c])
+            for j in pjobs:
+                self.advance(j, lv, stage)
+            alive.sort(key=lambda c: score[c])
+            if li < len(self.schedule) - 1:
+                alive = alive[: max(1, math.ceil(len(alive) / 2))]
+        winner = [self.finish(j.solution()) for j in jobs[alive[0]]]
+        self.hit_limit |= any(s.result.status == 1 for s in winner)
+        if pjobs:
+            prot = [self.finish(j.solution()) for j in pjobs]
+            if self.team_score(prot) < self.team_score(winner):
+                self.hit_limit = any(s.result.status == 1 for s in prot)
+                return prot
+        return winner
+
+    def finish(self, sol: Solution) -> Solution:
+        """Raise the diff-drive domain penalty until every sample is inside the domain (up to 4 times)."""
+        prog = sol.program
+        boundary = prog.objective.term("boundary")
+        x = sol.x
+        res = sol.result
+        for _ in range(4):
+            if boundary is None or prog.max_violation(x) <= 0:
+                break
+            assert isinstance(boundary, BoundaryTerm)
+            boundary.weight *= 10
+            res = prog.optimize(x, max(20, self.opts.max_iterations // 4))
+            x = res.x
+            if res.nonfinite:
+                self.nonfinite = True
+        return Solution(prog, x, sol.seats, sol.objective, res, sol.initial)
+
+    # ---- results ----------------------------------------------------------------------------------
+    def positions(self, sols: Sequence[Solution]) -> dict[int, tuple[Array, Array]]:
+        """Fine-level positions ``(T, 2)`` (inside the domain) and the start of each robot."""
+        out: dict[int, tuple[Array, Array]] = {}
+        for sol in sols:
+            prog = sol.program
+            rolled = prog.rollout(sol.x)
+            seats_by_type: dict[int, list[Seat]] = {}
+            for s in sorted(sol.seats, key=lambda s: s.robot):
+                seats_by_type.setdefault(s.type_index, []).append(s)
+            for bi, (block, pos) in enumerate(zip(prog.blocks, rolled, strict=True)):
+                starts = prog.starts_of(sol.x, bi)
+                for j, seat in enumerate(seats_by_type[block.type_index]):
+                    out[seat.robot] = (pos[:, j, :].T[: prog.T].copy(), starts[j])
+        return out
+
+    def team_score(self, sols: Sequence[Solution]) -> float:
+        """The team's objective for a set of solutions (one per group)."""
+        pos = self.positions(sols)
+        return score_paths(self.p, self.scoring, [pos[r][0] for r in sorted(pos)])[0]
+
+
+def controls_from_positions(block: Block, xy: Array, m: int, factor: int) -> Array:
+    """Controls of a block at a level (``m`` steps of ``factor`` fine samples) that follow fine paths ``xy``.
+
+    ``xy`` is ``(n, T, 2)``. Steps and turns are clipped to 95% of their bounds, so the rollout follows the
+    path closely on straight stretches and cuts corners a little where the path turns at its limit.
+    """
+    n = xy.shape[0]
+    idx = np.minimum(np.arange(m + 1) * factor, xy.shape[1] - 1)
+    pts = xy[:, idx, :]  # (n, m+1, 2)
+    u = np.diff(pts, axis=1)  # (n, m, 2)
+    d = block.step * factor
+    if block.motion == "integrator":
+        norm = np.linalg.norm(u, axis=2, keepdims=True)
+        cap = 0.95 * d
+        u = np.where(norm > cap, u * (cap / np.maximum(norm, 1e-300)), u)
+        q = np.sqrt(np.maximum(d * d - np.sum(u * u, axis=2, keepdims=True), 1e-300))
+        r = u / q
+        return np.transpose(r, (2, 0, 1)).copy()
+    v = np.linalg.norm(u, axis=2)
+    heading = np.arctan2(u[:, :, 1], u[:, :, 0])
+    # hold the last heading where the path stands still
+    for i in range(n):
+        for s in range(1, m):
+            if v[i, s] < 1e-9 * d:
+                heading[i, s] = heading[i, s - 1]
+    w = np.zeros((n, m))
+    w[:, 1:] = np.angle(np.exp(1j * np.diff(heading, axis=1)))
+    frac = np.clip(v / d, 0.02, 0.98)
+    a = np.log(frac / (1.0 - frac))
+    vv = d * frac
+    ratio = np.clip(w / np.maximum(block.curvature * vv, 1e-300), -0.95, 0.95)
+    b = np.arctanh(ratio)
+    return np.concatenate([heading[:, :1], a, b], axis=1)
+
+
+def _fan_angle(centre: Array, point: Array, index: int, count: int) -> float:
+    c = centre - point
+    ang = math.atan2(c[1], c[0])
+    if count > 1:
+        ang += (index / (count - 1) - 0.5) * (math.pi / 2)
+    return ang

@@ -1,0 +1,258 @@
+"""Start assignments: which start each robot is screened or planned from.
+
+A :class:`Seat` is one robot's start in an assignment. Robots of a type are interchangeable, so the
+per-robot start search works on *multisets* of a type's start options (:func:`multiset_search`):
+exhaustive when their number fits the screening budget, else a coordinate descent over robots from the
+best shared option. ``single_*`` methods draw or screen one point from the union of all types' start sets;
+types that may not start there take their nearest allowed point (:func:`nearest_seat`).
+
+Scores come from a ``score(seats) -> float`` callable (the runner's screening), so this module knows
+nothing about the objective.
+"""
+
+from __future__ import annotations
+
+import functools
+import itertools
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planner.geometry import contains
+from planner.problem import Problem, StartOption, check_starts
+
+Array = NDArray[np.float64]
+Assignment = tuple[tuple[int, ...], ...]
+"""Per type, a sorted tuple of option indices (one per robot of the type)."""
+Score = Callable[[list["Seat"]], float]
+
+
+@dataclass
+class Seat:
+    """One robot's start in an assignment.
+
+    ``triangle`` is the region triangle the start may be refined in (None: fixed point), ``ref`` where the
+    start came from (``{"kind": ..., "index": ...}``), ``share`` a key shared by robots that must keep one
+    common start (``single_optimized``).
+    """
+
+    robot: int
+    type_index: int
+    point: Array
+    triangle: Array | None
+    ref: dict[str, object]
+    share: int | None = None
+
+
+def random_draw_rng(problem: Problem) -> np.random.Generator:
+    """The generator every random start draw of a run uses (seeded by the problem's seed)."""
+    return np.random.default_rng([problem.seed, 104729])
+
+
+def seat_from_option(robot: int, ti: int, opt: StartOption, share: int | None = None) -> Seat:
+    """The seat of ``robot`` (of type ``ti``) at a start option."""
+    return Seat(robot, ti, opt.point.copy(), opt.triangle, {"kind": opt.kind, "index": opt.index}, share)
+
+
+def robots_of(problem: Problem, ti: int) -> list[int]:
+    """Team indices of the robots of type ``ti``."""
+    return [i for i, t in enumerate(problem.robot_type) if t == ti]
+
+
+def nearest_seat(problem: Problem, robot: int, ti: int, point: Array, share: int | None) -> Seat:
+    """The seat of a robot of type ``ti`` nearest to a shared ``point`` (the point itself if allowed)."""
+    t = problem.types[ti]
+    best = None
+    for pl in t.places:
+        q = pl.nearest(point)
+        d = float(np.linalg.norm(q - point))
+        if best is None or d < best[0]:
+            best = (d, q, pl)
+    assert best is not None
+    _, q, pl = best
+    tri = None
+    if pl.triangles is not None:
+        for tr in pl.triangles:
+            if contains(tr, q[None], tol=1e-9)[0]:
+                tri = tr
+                break
+    return Seat(robot, ti, q, tri, {"kind": pl.kind, "index": pl.index}, share)
+
+
+def fixed_seats(problem: Problem, starts: Array) -> list[Seat]:
+    """Seats at given starts (checked against each type's allowed set)."""
+    check_starts(problem, starts)
+    return [Seat(i, ti, starts[i].copy(), None, {"kind": "fixed"}) for i, ti in enumerate(problem.robot_type)]
+
+
+def random_seats(problem: Problem, rng: np.random.Generator, single: bool) -> list[Seat]:
+    """A random start per robot (``single=False``) or one random start for the team."""
+    seats: list[Seat] = []
+    if not single:
+        for robot, ti in enumerate(problem.robot_type):
+            places = problem.types[ti].places
+            pl = places[int(rng.integers(len(places)))]
+            seats.append(Seat(robot, ti, pl.draw(rng), None, {"kind": pl.kind, "index": pl.index}))
+        return seats
+    union = [(ti, pl) for ti, t in enumerate(problem.types) for pl in t.places]
+    # prefer a candidate point every type may use; otherwise any place, the other types taking their
+    # nearest allowed point
+    tol = 1e-9 * max(problem.basis.width, problem.basis.height)
+    common = [
+        (ti, pl)
+        for ti, pl in union
+        if len(problem.types) > 1
+        and pl.point is not None
+        and all(any(q.contains(pl.point, tol) for q in t.places) for t in problem.types)
+    ]
+    pool = common or union
+    ti0, pl0 = pool[int(rng.integers(len(pool)))]
+    point = pl0.draw(rng)
+    for robot, ti in enumerate(problem.robot_type):
+        if ti == ti0:
+            seats.append(Seat(robot, ti, point.copy(), None, {"kind": pl0.kind, "index": pl0.index}))
+        else:
+            s = nearest_seat(problem, robot, ti, point, None)
+            s.triangle = None
+            seats.append(s)
+    return seats
+
+
+def single_random_seats(problem: Problem) -> list[Seat]:
+    """Exactly the seats method ``single_random`` plans from (the same seeded draw)."""
+    return random_seats(problem, random_draw_rng(problem), single=True)
+
+
+def shared_assignments(problem: Problem) -> list[list[Seat]]:
+    """Every 'one start for the team' assignment: each option of each type, mapped to the others."""
+    out: list[list[Seat]] = []
+    seen: set[tuple[float, ...]] = set()
+    multi_type = len(problem.types) > 1
+    for ti0, t0 in enumerate(problem.types):
+        for opt in t0.options:
+            key = tuple(np.round(opt.point, 9).tolist())
+            if key in seen:
+                continue
+            seen.add(key)
+            seats = []
+            for robot, ti in enumerate(problem.robot_type):
+                if ti == ti0:
+                    seats.append(seat_from_option(robot, ti, opt, share=0))
+                else:
+                    seats.append(nearest_seat(problem, robot, ti, opt.point, share=None))
+                if multi_type:
+                    # a start shared across types is not refined continuously
+                    seats[-1].triangle = None
+            out.append(seats)
+    return out
+
+
+def n_multisets(problem: Problem, type_indices: Sequence[int]) -> int:
+    """Number of per-robot assignments (multisets of options per type) of the given types."""
+    return math.prod(
+        math.comb(len(problem.types[ti].options) + problem.types[ti].count - 1, problem.types[ti].count)
+        for ti in type_indices
+    )
+
+
+def seats_of(problem: Problem, type_indices: Sequence[int], assign: Assignment) -> list[Seat]:
+    """The seats of an assignment (per type, one option index per robot)."""
+    seats = []
+    for ti, combo in zip(type_indices, assign, strict=True):
+        for robot, oi in zip(robots_of(problem, ti), combo, strict=True):
+            seats.append(seat_from_option(robot, ti, problem.types[ti].options[oi]))
+    return seats
+
+
+def multiset_search(
+    problem: Problem, type_indices: Sequence[int], score: Score, budget: int
+) -> list[tuple[float, Assignment]]:
+    """Screen per-robot start assignments of the given types; returns ``(score, assignment)`` best first.
+
+    Exhaustive when the number of multisets is within ``budget``, otherwise coordinate descent over robots
+    from the best shared option, screening at most ``budget`` assignments.
+    """
+    types = [problem.types[ti] for ti in type_indices]
+    cache: dict[Assignment, float] = {}
+
+    def value(assign: Assignment) -> float:
+        key = tuple(tuple(sorted(c)) for c in assign)
+        if key not in cache:
+            cache[key] = score(seats_of(problem, type_indices, key))
+        return cache[key]
+
+    per_type = [list(itertools.combinations_with_replacement(range(len(t.options)), t.count)) for t in types]
+    total = math.prod(len(c) for c in per_type)
+    if total <= budget:
+        for assign in itertools.product(*per_type):
+            value(assign)
+    else:
+        # start: every robot of a type at the same option, the best such by screening
+        current: Assignment = tuple((0,) * t.count for t in types)
+        for k, t in enumerate(types):
+            best_o, best_s = 0, math.inf
+            for o in range(len(t.options)):
+                if len(cache) >= budget:
+                    break
+                trial = tuple(
+                    (o,) * tt.count if j == k else c for j, (tt, c) in enumerate(zip(types, current, strict=True))
+                )
+                s = value(trial)
+                if s < best_s:
+                    best_o, best_s = o, s
+            current = tuple(
+                (best_o,) * tt.count if j == k else c for j, (tt, c) in enumerate(zip(types, current, strict=True))
+            )
+        improved = True
+        while improved and len(cache) < budget:
+            improved = False
+            for k, t in enumerate(types):
+                for r in range(t.count):
+                    base = value(current)
+                    best_assign, best_s = current, base
+                    for o in range(len(t.options)):
+                        if o == current[k][r] or len(cache) >= budget:
+                            continue
+                        combo = list(current[k])
+                        combo[r] = o
+                        trial = tuple(tuple(combo) if j == k else c for j, c in enumerate(current))
+                        s = value(trial)
+                        if s < best_s - 1e-15:
+                            best_assign, best_s = trial, s
+                    if best_assign != current:
+                        current = tuple(tuple(sorted(c)) for c in best_assign)
+                        improved = True
+    return sorted((s, a) for a, s in cache.items())
+
+
+def spectral_seeded_search(
+    problem: Problem, score_type: Callable[[int, list[Seat]], float], score_joint: Score, budget: int, keep: int
+) -> list[tuple[float, Assignment]]:
+    """Start search for a heterogeneous team whose joint assignment space exceeds the screening budget.
+
+    Each type's assignments are screened on their own (``score_type(ti, seats)``: the type alone, on its
+    spectral band; separable, so the budget is spent per type), then the per-type best ``keep`` are
+    combined (the best of every type, and each type's runners-up with the others' best) and the
+    combinations screened jointly (``score_joint``).
+    """
+    n_types = len(problem.types)
+    per_type = []
+    for ti in range(n_types):
+        ranked = multiset_search(problem, [ti], functools.partial(score_type, ti), budget)
+        per_type.append([a[0] for _, a in ranked[:keep]])
+    combos = {tuple(best[0] for best in per_type)}
+    for ti, lst in enumerate(per_type):
+        for alt in lst[1:]:
+            combos.add(tuple(alt if j == ti else per_type[j][0] for j in range(n_types)))
+    scored = [(score_joint(seats_of(problem, list(range(n_types)), combo)), combo) for combo in sorted(combos)]
+    return sorted(scored)
+
+
+def spectral_seeded_count(problem: Problem, budget: int, keep: int) -> int:
+    """Most assignments :func:`spectral_seeded_search` screens (per type, then the joint combinations)."""
+    per_type = [min(budget, n_multisets(problem, [ti])) for ti in range(len(problem.types))]
+    kept = [min(keep, n) for n in per_type]
+    return sum(per_type) + 1 + sum(k - 1 for k in kept)

@@ -177,57 +177,66 @@ class DetectionModel:
         keep = np.zeros(flat.size, dtype=bool)
         keep[order[:n_keep]] = True
         keep &= flat > 0
-        self.index = np.full(flat.size, -1, dtype=np.int64)
-        self.index[np.flatnonzero(keep)] = np.arange(int(keep.sum()))
         self.mass = flat[keep]
         self.dropped_mass = float(1.0 - self.mass.sum())
         self.n_cells = int(self.mass.size)
+        # a border of dummy cells around the grid (index n_cells, mass 0) so that every stencil lookup is
+        # valid: no range checks and no masks in the inner loop
         self._stencils = [self._stencil(k) for k in self.kernels]
+        self.pad_x = max(int(np.abs(di).max()) for di, _ in self._stencils) + 2
+        self.pad_y = max(int(np.abs(dj).max()) for _, dj in self._stencils) + 2
+        self.px = self.nx + 2 * self.pad_x
+        index = np.full((self.ny + 2 * self.pad_y, self.px), self.n_cells, dtype=np.int64)
+        compact = np.full(flat.size, self.n_cells, dtype=np.int64)
+        compact[np.flatnonzero(keep)] = np.arange(self.n_cells)
+        index[self.pad_y : self.pad_y + self.ny, self.pad_x : self.pad_x + self.nx] = compact.reshape(self.ny, self.nx)
+        self.index = index.ravel()
+        self._mass_ext = np.r_[self.mass, 0.0]
 
     def _stencil(self, k: SensorKernel) -> tuple[IntArray, IntArray]:
-        """Cell offsets ``(di, dj)`` that can lie within the kernel's window of a point in cell ``(0, 0)``."""
-        wx = math.ceil(k.window / self.hx) + 1
-        wy = math.ceil(k.window / self.hy) + 1
+        """Cell offsets ``(di, dj)`` from the cell nearest a point that can lie within the kernel's window."""
+        wx = math.ceil(k.window / self.hx + 0.5)
+        wy = math.ceil(k.window / self.hy + 0.5)
         di, dj = np.meshgrid(np.arange(-wx, wx + 1), np.arange(-wy, wy + 1))
-        gap_x = np.maximum(np.abs(di) - 1, 0) * self.hx
-        gap_y = np.maximum(np.abs(dj) - 1, 0) * self.hy
+        gap_x = np.maximum(np.abs(di) - 0.5, 0) * self.hx
+        gap_y = np.maximum(np.abs(dj) - 0.5, 0) * self.hy
         ok = gap_x * gap_x + gap_y * gap_y < k.window * k.window
         return di[ok].astype(np.int64), dj[ok].astype(np.int64)
 
     # ---- the model ------------------------------------------------------------------------------
-    def _pairs(
-        self, xy: Array, times: IntArray, kernel: int, scale: float
-    ) -> tuple[IntArray, IntArray, Array, Array, Array, IntArray]:
-        """Cell, time, hazard and hazard gradient of every (sample, cell) pair within the kernel's window."""
+    def _pairs(self, xy: Array, kernel: int, scale: float) -> tuple[IntArray, IntArray, Array, Array, Array]:
+        """The (sample, cell) pairs within the kernel's window of each sample.
+
+        Returns the flat pair index into the dense ``(P, St)`` stencil layout, the cells, the hazards and the
+        dense ``d hazard / dx`` and ``/ dy`` (zero outside the window).
+        """
         k = self.kernels[kernel]
         di, dj = self._stencils[kernel]
         ox = np.arange(int(di.min()), int(di.max()) + 1)
         oy = np.arange(int(dj.min()), int(dj.max()) + 1)
         x, y = xy[:, 0], xy[:, 1]
-        ix = np.floor(x / self.hx).astype(np.int64)
-        iy = np.floor(y / self.hy).astype(np.int64)
-        # separable parts: offsets along x and along y of each sample to the stencil's cell centres
+        # the cell whose centre is nearest (clipped to the padded border: far-off samples see nothing)
+        ix = np.clip(np.floor(x / self.hx), -1, self.nx).astype(np.int64)
+        iy = np.clip(np.floor(y / self.hy), -1, self.ny).astype(np.int64)
         dx = x[:, None] - (ix[:, None] + ox[None, :] + 0.5) * self.hx
         dy = y[:, None] - (iy[:, None] + oy[None, :] + 0.5) * self.hy
         inv2s2 = 0.5 / (k.sigma * k.sigma)
-        dx2, dy2 = dx * dx, dy * dy
-        ex, ey = np.exp(-dx2 * inv2s2), np.exp(-dy2 * inv2s2)
+        ex, ey = np.exp(-dx * dx * inv2s2), np.exp(-dy * dy * inv2s2)
         a = di - ox[0]
         b = dj - oy[0]
-        ci = ix[:, None] + di[None, :]
-        cj = iy[:, None] + dj[None, :]
-        r2 = dx2[:, a] + dy2[:, b]
-        ok = (r2 < k.window * k.window) & (ci >= 0) & (ci < self.nx) & (cj >= 0) & (cj < self.ny)
-        rows, cols = np.nonzero(ok)
-        cell = self.index[cj[rows, cols] * self.nx + ci[rows, cols]]
-        live = cell >= 0
-        rows, cols, cell = rows[live], cols[live], cell[live]
-        ac, bc = a[cols], b[cols]
+        e = ex[:, a] * ey[:, b]
+        sel = np.flatnonzero(e > _EDGE)
         lam = scale * k.hazard / (1.0 - _EDGE)
-        e = ex[rows, ac] * ey[rows, bc]
-        h = lam * (e - _EDGE)
-        dh = (-2.0 * inv2s2 * lam) * e
-        return cell, times[rows], h, dh * dx[rows, ac], dh * dy[rows, bc], rows
+        n_st = len(di)
+        rows = sel // n_st
+        cols = sel - rows * n_st
+        base = (iy + self.pad_y) * self.px + (ix + self.pad_x)
+        cell = self.index[base[rows] + (dj * self.px + di)[cols]]
+        es = e.ravel()[sel]
+        h = lam * (es - _EDGE)
+        dh = np.zeros(e.shape)
+        dh.ravel()[sel] = (-2.0 * inv2s2 * lam) * es
+        return sel, cell, h, dh * dx[:, a], dh * dy[:, b]
 
     def value_and_grad(
         self, samples: Sequence[tuple[int, Array]], steps: int, factor: int = 1
@@ -238,7 +247,7 @@ class DetectionModel:
         ----------
         samples : list of (type index, positions)
             Positions ``(n, S, 2)`` of ``n`` robots of that type, ``S`` samples each at the level's times
-            (sample ``t`` at time ``t * factor * dt``), inside the domain.
+            (sample ``t`` at time ``t * factor * dt``).
         steps : int
             ``M``: steps at this level (``S - 1``); targets undetected at sample ``M`` count at the horizon.
         factor : int
@@ -251,33 +260,26 @@ class DetectionModel:
         grads : list of (n, S, 2) arrays
             ``dJ / d positions``, one per entry of ``samples``.
         """
-        cells, times, hs, gxs, gys, ids = [], [], [], [], [], []
-        offset = 0
-        shapes = []
+        m = max(1, steps)
+        blocks = []
+        cells, times, hs = [], [], []
         for ti, pos in samples:
             n, s_len, _ = pos.shape
-            shapes.append((n, s_len))
             stride = max(1, self.kernels[ti].stride // max(1, factor))
             kept = np.arange(0, s_len, stride)
             flat = pos[:, kept, :].reshape(-1, 2)
-            t = np.tile(kept, n)
-            ids_full = (np.arange(n)[:, None] * s_len + kept[None, :]).ravel()
-            c, tt, h, gx, gy, rows = self._pairs(flat, t, ti, float(factor * stride))
-            cells.append(c)
-            times.append(tt)
+            sel, cell, h, gx, gy = self._pairs(flat, ti, float(factor * stride))
+            t_sample = np.tile(kept, n)
+            blocks.append((n, s_len, kept, sel, gx, gy))
+            cells.append(cell)
+            times.append(t_sample[sel // gx.shape[1]])
             hs.append(h)
-            gxs.append(gx)
-            gys.append(gy)
-            ids.append(ids_full[rows] + offset)
-            offset += n * s_len
-        grads_flat = np.zeros((offset, 2))
-        m = max(1, steps)
-        cell = np.concatenate(cells) if cells else np.zeros(0, dtype=np.int64)
-        if cell.size == 0:
-            return 1.0 - 0.0, [np.zeros((n, s, 2)) for n, s in shapes]
+        cell = np.concatenate(cells)
         t = np.concatenate(times)
         h = np.concatenate(hs)
-        order = np.argsort(cell * (m + 2) + t)
+        if cell.size == 0:
+            return 1.0, [np.zeros((n, s_len, 2)) for n, s_len, *_ in blocks]
+        order = np.argsort(cell * (m + 1) + t)
         cell, t, h = cell[order], t[order], h[order]
         first = np.empty(cell.size, dtype=bool)
         first[0] = True
@@ -285,36 +287,29 @@ class DetectionModel:
         group_start = np.flatnonzero(first)
         group_id = np.cumsum(first) - 1
         cs = np.cumsum(h)
-        base = np.r_[0.0, cs][group_start]
-        lam = cs - base[group_id]  # accumulated hazard after each event, within its cell
-        last = np.empty(cell.size, dtype=bool)
-        last[-1] = True
-        np.copyto(last[:-1], first[1:])
-        t_next = np.where(last, m, np.r_[t[1:], m])
-        length = np.clip(np.minimum(t_next, m) - np.minimum(t, m), 0, None).astype(np.float64)
-        pc = self.mass[cell]
-        surv = np.exp(-lam)
-        w = pc * length * surv
-        t_first = np.minimum(t[group_start], m).astype(np.float64)
-        touched_mass = float(self.mass[cell[group_start]].sum())
-        value_sum = float(np.sum(self.mass[cell[group_start]] * t_first) + np.sum(w))
-        value = (value_sum + (1.0 - touched_mass) * m) / m
+        lam = cs - (cs[group_start] - h[group_start])[group_id]  # hazard after each event, within its cell
+        t_next = np.empty_like(t)
+        t_next[:-1] = t[1:]
+        group_end = np.r_[group_start[1:], cell.size] - 1
+        t_next[group_end] = m
+        pc = self._mass_ext[cell]
+        w = pc * (t_next - t) * np.exp(-lam)
+        first_mass = pc[group_start]
+        value = (float(first_mass @ t[group_start]) + float(w.sum()) + (1.0 - float(first_mass.sum())) * m) / m
         # dJ/dh_e = -(1/M) sum_{e' >= e in the cell} w_e'
         cw = np.cumsum(w)
-        group_end = np.r_[group_start[1:], cell.size] - 1
-        tail = cw[group_end][group_id] - cw + w
         dh = np.empty_like(h)
-        dh[order] = -tail / m
-        gx = np.concatenate(gxs)
-        gy = np.concatenate(gys)
-        rows = np.concatenate(ids)
-        grads_flat[:, 0] = np.bincount(rows, weights=dh * gx, minlength=offset)
-        grads_flat[:, 1] = np.bincount(rows, weights=dh * gy, minlength=offset)
+        dh[order] = (cw - w - cw[group_end][group_id]) / m
         out = []
         o = 0
-        for n, s_len in shapes:
-            out.append(grads_flat[o : o + n * s_len].reshape(n, s_len, 2))
-            o += n * s_len
+        for n, s_len, kept, sel, gx, gy in blocks:
+            d = np.zeros(gx.shape)
+            d.ravel()[sel] = dh[o : o + sel.size]
+            o += sel.size
+            g = np.zeros((n, s_len, 2))
+            g[:, kept, 0] = np.einsum("ij,ij->i", d, gx).reshape(n, len(kept))
+            g[:, kept, 1] = np.einsum("ij,ij->i", d, gy).reshape(n, len(kept))
+            out.append(g)
         return value, out
 
     def value(self, paths: Sequence[tuple[int, Array]]) -> float:

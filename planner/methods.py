@@ -264,6 +264,7 @@ def plan(
         t0 = time.perf_counter()
         sols, how = entry.run(runner, work)
         timings["search_s"] = time.perf_counter() - t0
+        timings.update({f"{k}_s": v for k, v in tracker.seconds.items()})
     except Cancelled:
         wall = time.perf_counter() - t_start
         return PlanResult(

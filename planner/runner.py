@@ -62,6 +62,7 @@ class Tracker:
         self.best: float | None = None
         self.iterations = 0
         self.stages: dict[str, int] = {}
+        self.seconds: dict[str, float] = {}
 
     def report(self, stage: str, message: str, force: bool = False) -> None:
         """Call the callback (at most every ``interval`` seconds unless ``force``)."""
@@ -79,11 +80,13 @@ class Tracker:
         """Run a stage declared to cost ``units``; on exit the count is set to the stage's end."""
         self.cap = self.done + units
         self.stages[name] = self.stages.get(name, 0) + units
+        t0 = time.perf_counter()
         try:
             yield
         finally:
             self.shortfall += max(0, self.cap - self.done)
             self.done = self.cap
+            self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - t0
 
     def tick(self, n: int = 1) -> None:
         """Count ``n`` units of work (beyond the stage's declared units they count as overflow)."""

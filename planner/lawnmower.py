@@ -93,15 +93,24 @@ def _follow_diff_drive(poly: Array, step: float, kappa: float, n: int) -> Array:
     target = dense[min(len(dense) - 1, look_i)]
     theta = math.atan2(target[1] - pos[1], target[0] - pos[0])
     first = True
+    last_turn = 1.0
     for t in range(1, n):
-        hi = min(len(dense), k + 4 * look_i)
+        # progress along the polyline: at most 1.5 steps a sample (the robot drives one), so that the
+        # projection never jumps to a later pass over the same ground
+        hi = min(len(dense), k + 4)
         d2 = np.sum((dense[k:hi] - pos) ** 2, axis=1)
         k = k + int(np.argmin(d2))
         target = dense[min(len(dense) - 1, k + look_i)]
         want = math.atan2(target[1] - pos[1], target[0] - pos[0])
         turn = math.remainder(want - theta, 2.0 * math.pi)
+        if abs(turn) > 0.9 * math.pi:
+            # the target is (nearly) behind: keep turning the way the last turn went, so that rounding at
+            # +-pi cannot flip a U-turn from one side to the other
+            turn = math.copysign(abs(turn), last_turn)
         if not first:
             turn = max(-kappa * step, min(kappa * step, turn))
+            if turn != 0.0:
+                last_turn = turn
         theta += 0.0 if first else turn
         first = False
         pos = pos + step * np.array([math.cos(theta), math.sin(theta)])
@@ -140,7 +149,7 @@ def _strip_pattern(start: Array, pattern: Array) -> Array:
 def _robot_path(problem: Problem, robot: int, start: Array, pattern: Array) -> Array:
     t = problem.types[problem.robot_type[robot]]
     n = problem.horizon_steps
-    need = (n + 4) * t.step + 4.0 / max(t.curvature, 1e-300) if t.motion == "diff_drive" else (n + 4) * t.step
+    need = 2.0 * (n + 4) * t.step
     sweep = _strip_pattern(start, pattern)
     pieces = [start[None, :], sweep]
     length = float(np.linalg.norm(sweep[0] - start)) + float(np.sum(np.linalg.norm(np.diff(sweep, axis=0), axis=1)))

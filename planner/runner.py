@@ -224,9 +224,14 @@ class Runner:
         self.opts = problem.spec.options
         o = self.opts
         self.schedule = schedule(problem.horizon_steps, o.levels, o.max_iterations, o.tolerance)
-        self.screen_schedule = [LevelSpec(screening_factor(problem), o.screen_iterations, o.tolerance)]
+        detection = problem.objective == "detection"
+        screen_its = o.screen_iterations or (30 if detection else 100)
+        self.screen_schedule = [LevelSpec(screening_factor(problem), screen_its, o.tolerance)]
         self.inits: list[str] = list(dict.fromkeys(o.initial_paths))
-        self.screen_inits: list[str] = self.inits[:1]
+        # screening starts from one initial path: the sweep for detection (close to that objective's
+        # optimum from any starts), small random steps for the ergodic metric
+        preferred = "sweep" if detection else "random"
+        self.screen_inits: list[str] = [preferred if preferred in self.inits else self.inits[0]]
         self.targets = spectral_targets(problem)
         n_types = len(problem.types)
         self.spectral = n_types > 1 and o.heterogeneous == "spectral" and problem.objective == "ergodic"
@@ -265,8 +270,10 @@ class Runner:
 
     # ---- work units --------------------------------------------------------------------------------
     def level_units(self, level: LevelSpec, inits: Sequence[str]) -> int:
-        """Units of one level of one job (the first level runs once per initial path, plus the warm start)."""
-        return level.iterations * (len(inits) + (1 if "prefix" in inits else 0))
+        """Units of one level of one job: at its first level a trial per initial path (and the warm start),
+        then the rest of the level for the best one."""
+        trial = self.trial_iterations(level, inits)
+        return trial * (len(inits) + (1 if "prefix" in inits else 0)) + level.iterations - trial
 
     def job_units(self, levels: Sequence[LevelSpec], inits: Sequence[str]) -> int:
         """Units of one job through ``levels``."""
@@ -390,27 +397,44 @@ class Runner:
             return np.stack(out_r, axis=1)
         return np.stack(out_r)
 
+    def trial_iterations(self, level: LevelSpec, inits: Sequence[str]) -> int:
+        """Iterations each initial path gets before the best one goes on (all of them for a single path)."""
+        if len(inits) <= 1:
+            return level.iterations
+        return max(10, level.iterations // 4)
+
     def advance(self, job: Job, level: LevelSpec, stage: str, inits: Sequence[str] | None = None) -> float:
-        """Run one level of a job (from its previous level, or from the best of the initial paths)."""
+        """Run one level of a job (from its previous level, or from the best of the initial paths).
+
+        At a job's first level every initial path is optimised for :meth:`trial_iterations`; the one the
+        objective ranks best goes on for the rest of the level's iterations.
+        """
         message = f"{stage}: time level {level.factor}"
         if job.x is None or job.prog is None:
+            kinds = list(inits or self.inits)
             prog = self._program(job, level.factor)
+            trial = self.trial_iterations(level, kinds)
+            first = LevelSpec(level.factor, trial, level.tolerance)
             best: tuple[float, LevelResult, str] | None = None
-            for kind in inits or self.inits:
+            for kind in kinds:
                 if kind == "prefix":
                     erg = job.group.objective.term("ergodic")
                     target = erg.target if isinstance(erg, ErgodicTerm) else self.p.phi
                     warm_prog = self._program(job, level.factor, self.prefix_objective(target))
                     x_r = warm_prog.pack(self._initial_params(job, warm_prog, "random"))
-                    warm = self._run_level(warm_prog, x_r, level, stage, message + " (prefix warm start)")
+                    warm = self._run_level(warm_prog, x_r, first, stage, message + " (prefix warm start)")
                     x0 = warm.x
                 else:
                     x0 = prog.pack(self._initial_params(job, prog, kind))
-                res = self._run_level(prog, x0, level, stage, message + f" ({kind} initial path)")
+                res = self._run_level(prog, x0, first, stage, message + f" ({kind} initial path)")
                 if best is None or res.value < best[0]:
                     best = (res.value, res, kind)
             assert best is not None
             job.result, job.initial = best[1], best[2]
+            rest = level.iterations - trial
+            if rest > 0:
+                more = LevelSpec(level.factor, rest, level.tolerance)
+                job.result = self._run_level(prog, best[1].x, more, stage, message + f" ({best[2]} initial path)")
         else:
             prev = job.prog
             prog = self._program(job, level.factor)

@@ -188,7 +188,7 @@ class SolverOptions(_Model):
         "objective ranks best goes on",
     )
     ergodic_weight: float = Field(
-        default=10.0,
+        default=1.0,
         ge=0,
         description="objective 'detection': weight of the ergodic metric (times W x H) added to the modelled "
         "expected time to detect (as a fraction of the horizon)",
@@ -198,7 +198,13 @@ class SolverOptions(_Model):
         description="how basis coefficients and their gradients are computed: direct sums, a non-uniform "
         "FFT (finufft), or whichever is cheaper for K and the number of samples",
     )
-    screen_iterations: int = Field(default=100, ge=1, le=10_000)
+    screen_iterations: int | None = Field(
+        default=None,
+        ge=1,
+        le=10_000,
+        description="L-BFGS iterations of the short optimisation each screened start assignment gets "
+        "(default: 100 for the ergodic objective, 30 for detection, whose screening starts from the sweep)",
+    )
     screen_budget: int = Field(default=120, ge=1, le=100_000, description="start assignments screened")
     refine_top: int = Field(default=4, ge=1, le=64, description="screened assignments fully optimised")
     region_samples: int = Field(default=6, ge=1, le=256, description="screening points per start region")

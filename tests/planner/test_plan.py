@@ -320,3 +320,133 @@ def test_status_says_whether_the_iteration_limit_stopped_the_run() -> None:
     long = plan(_spec(doc))
     assert long.success and long.status == "converged"
     assert long.ergodic_metric < short.ergodic_metric
+
+
+# ---- objectives, robustness, work accounting ----------------------------------------------------------
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_every_method_plans_for_detection(method: str) -> None:
+    starts = [[0.05, 0.05], [0.5, 0.05], [0.6, 0.1]] if method == "fixed" else None
+    spec = _spec(hetero_problem(objective="detection"), method=method, starts=starts)
+    result = plan(spec)
+    _assert_valid(spec, result)
+    assert result.objective == "detection"
+    assert set(result.objective_terms) == {"detection", "ergodic"}
+    ergodic_weight = spec.options.ergodic_weight
+    expected = result.objective_terms["detection"] + ergodic_weight * result.objective_terms["ergodic"]
+    assert result.objective_value == pytest.approx(expected)
+    assert 0 < result.objective_terms["detection"] < 1
+
+
+def test_the_detection_objective_finds_targets_sooner_than_the_ergodic_one() -> None:
+    doc = small_problem(method="multi_optimized", horizon_steps=200)
+    erg = plan(_spec(doc))
+    det_spec = _spec(doc, objective="detection")
+    det = plan(det_spec)
+    assert erg.objective == "ergodic" and erg.objective_terms.keys() == {"ergodic"}
+    assert erg.objective_value == pytest.approx(erg.ergodic_metric_normalized)
+    ev_erg, ev_det = evaluate_plan(det_spec, erg), evaluate_plan(det_spec, det)
+    assert ev_det.time_to_detect_s < ev_erg.time_to_detect_s
+    assert ev_det.detected_50 > ev_erg.detected_50
+
+
+@pytest.mark.parametrize("objective", ["ergodic", "detection"])
+@pytest.mark.parametrize("make", [small_problem, hetero_problem])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_optimised_methods_never_lose_to_single_random(objective: str, make: Any, seed: int) -> None:
+    doc = make(objective=objective, seed=seed)
+    doc["options"] = {**doc["options"], "screen_budget": 6, "refine_top": 2}
+    rnd = plan(_spec(doc, method="single_random"))
+    for method in ("single_optimized", "multi_optimized"):
+        opt = plan(_spec(doc, method=method))
+        assert opt.success
+        assert opt.objective_value <= rnd.objective_value * (1 + 1e-12), method
+
+
+def test_single_random_is_planned_inside_multi_optimized_exactly_as_alone(small: dict[str, Any]) -> None:
+    # a budget of one screened assignment: the protected single_random candidate must win or tie, and when it
+    # wins its paths are bit-identical to the single_random run's
+    doc = dict(small, seed=5)
+    doc["options"] = {**small["options"], "screen_budget": 1, "refine_top": 1, "screen_iterations": 1}
+    rnd = plan(_spec(doc, method="single_random"))
+    opt = plan(_spec(doc, method="multi_optimized"))
+    assert opt.objective_value <= rnd.objective_value
+    if np.allclose(opt.starts, rnd.starts):
+        for a, b in zip(opt.trajectories, rnd.trajectories, strict=True):
+            np.testing.assert_array_equal(a.positions, b.positions)
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("mode", ["joint", "spectral", "auto"])
+def test_the_progress_estimate_is_the_work_done(method: str, mode: str) -> None:
+    starts = [[0.05, 0.05], [0.5, 0.05], [0.6, 0.1]] if method == "fixed" else None
+    doc = hetero_problem(method=method, starts=starts)
+    doc["options"] = {**doc["options"], "heterogeneous": mode, "screen_budget": 8 if mode == "auto" else 100}
+    seen: list[PlanProgress] = []
+    result = plan(_spec(doc), callback=seen.append, callback_interval_s=0.0)
+    work = result.info["work"]
+    # no stage ever did more than it declared: the bar never stalls at a stage's end
+    assert work["overflow"] == 0
+    # exhaustive searches declare exactly what they do (coordinate descent may stop early: a jump forward)
+    if method != "multi_optimized" or mode != "auto":
+        assert work["shortfall"] == 0
+    assert work["planned"] == sum(work["stages"].values())
+    fr = [p.fraction for p in seen]
+    assert fr == sorted(fr) and fr[-1] == 1.0
+    # just before the end the bar is near its end: the estimate is not far off
+    assert fr[-2] >= 0.95
+
+
+def test_n_coefficients_auto_is_sized_to_the_smallest_footprint() -> None:
+    from planner import auto_n_coefficients
+
+    doc = hetero_problem(n_coefficients="auto")
+    problem = build_problem(_spec(doc))
+    # UGV: sigma 0.01 -> disc 0.02 -> 1.25 / 0.02 + 1 = 64
+    assert problem.basis.K == auto_n_coefficients(1.0, 1.0, 0.02) == 64
+    assert auto_n_coefficients(2200.0, 1800.0, 12.0) == 128
+    assert auto_n_coefficients(1.0, 1.0, 0.5) == 10
+    doc["options"] = {**doc["options"], "max_iterations": 10, "levels": 1}
+    result = plan(_spec(doc, method="multi_random"))
+    assert result.success and result.n_coefficients == 64
+    assert result.to_dict()["n_coefficients"] == 64
+
+
+def test_a_time_budget_returns_a_valid_plan_marked_time_limit(small: dict[str, Any]) -> None:
+    doc = dict(small)
+    doc["options"] = {**small["options"], "time_budget_s": 1e-3, "max_iterations": 5000}
+    spec = _spec(doc)
+    result = plan(spec)
+    _assert_valid(spec, result)
+    assert result.status == "time_limit"
+    assert result.iterations < 200
+
+
+def test_levels_stop_on_their_tolerance(small: dict[str, Any]) -> None:
+    doc = dict(small, method="fixed", starts=[[0.05, 0.05], [0.95, 0.05]])
+    doc["options"] = {"max_iterations": 5000, "levels": 2, "tolerance": 1e-3}
+    result = plan(_spec(doc))
+    assert result.status == "converged"
+    assert result.iterations < 2000
+    assert result.info["initial_paths"][0] in ("random", "sweep", "prefix")
+
+
+@pytest.mark.parametrize("kind", ["random", "sweep", "prefix"])
+def test_each_initial_path_alone(kind: str) -> None:
+    doc = hetero_problem(method="multi_random")
+    doc["options"] = {**doc["options"], "initial_paths": [kind]}
+    spec = _spec(doc)
+    result = plan(spec)
+    _assert_valid(spec, result)
+    assert result.info["initial_paths"] == [kind]
+
+
+def test_start_variables_move_about_one_step_per_unit() -> None:
+    from planner.trajectory import StartVar
+
+    tri = np.array([[0.0, 0.0], [100.0, 0.0], [0.0, 100.0]])
+    sv = StartVar.at(tri, np.array([33.0, 33.0]), unit=2.0)
+    base = sv.value()
+    moved = [np.linalg.norm(sv.value(sv.zeta + e) - base) for e in np.eye(3)]
+    assert 0.5 < max(moved) < 2.0

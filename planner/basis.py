@@ -257,7 +257,9 @@ def _plan(kind: int, k: int) -> Any:
     plan = cache.get(key)
     if plan is None:
         n = 2 * k - 1
-        plan = finufft.Plan(kind, (n, n), n_trans=1 if kind == 1 else 2, eps=NUFFT_EPS, isign=1, nthreads=1)
+        # large bases: the smaller oversampling (1.25) halves the FFT's cost, which then dominates
+        extra = {"upsampfac": 1.25} if k >= 48 else {}
+        plan = finufft.Plan(kind, (n, n), n_trans=1 if kind == 1 else 2, eps=NUFFT_EPS, isign=1, nthreads=1, **extra)
         cache[key] = plan
     return plan
 

@@ -271,7 +271,8 @@ class Runner:
     # ---- work units --------------------------------------------------------------------------------
     def level_units(self, level: LevelSpec, inits: Sequence[str]) -> int:
         """Units of one level of one job: at its first level a trial per initial path (and the warm start),
-        then the rest of the level for the best one."""
+        then the rest of the level for the best one.
+        """
         trial = self.trial_iterations(level, inits)
         return trial * (len(inits) + (1 if "prefix" in inits else 0)) + level.iterations - trial
 

@@ -234,14 +234,16 @@ def spectral_seeded_search(
     """Start search for a heterogeneous team whose joint assignment space exceeds the screening budget.
 
     Each type's assignments are screened on their own (``score_type(ti, seats)``: the type alone, on its
-    spectral band; separable, so the budget is spent per type), then the per-type best ``keep`` are
-    combined (the best of every type, and each type's runners-up with the others' best) and the
-    combinations screened jointly (``score_joint``).
+    spectral band; separable, so the budget goes much further), each type getting an equal share of
+    ``budget`` (:func:`type_budget`), then the per-type best ``keep`` are combined (the best of every type,
+    and each type's runners-up with the others' best) and the combinations screened jointly
+    (``score_joint``).
     """
     n_types = len(problem.types)
     per_type = []
+    share = type_budget(problem, budget, keep)
     for ti in range(n_types):
-        ranked = multiset_search(problem, [ti], functools.partial(score_type, ti), budget)
+        ranked = multiset_search(problem, [ti], functools.partial(score_type, ti), share)
         per_type.append([a[0] for _, a in ranked[:keep]])
     combos = {tuple(best[0] for best in per_type)}
     for ti, lst in enumerate(per_type):
@@ -251,8 +253,14 @@ def spectral_seeded_search(
     return sorted(scored)
 
 
+def type_budget(problem: Problem, budget: int, keep: int) -> int:
+    """Each type's share of the screening budget in :func:`spectral_seeded_search` (at least ``keep``)."""
+    return max(keep, budget // len(problem.types))
+
+
 def spectral_seeded_count(problem: Problem, budget: int, keep: int) -> int:
     """Most assignments :func:`spectral_seeded_search` screens (per type, then the joint combinations)."""
-    per_type = [min(budget, n_multisets(problem, [ti])) for ti in range(len(problem.types))]
+    share = type_budget(problem, budget, keep)
+    per_type = [min(share, n_multisets(problem, [ti])) for ti in range(len(problem.types))]
     kept = [min(keep, n) for n in per_type]
     return sum(per_type) + 1 + sum(k - 1 for k in kept)

@@ -26,7 +26,7 @@ from planner.objective import BlockLayout
 from planner.trajectory import Block, Program
 
 
-@pytest.mark.parametrize("k", [5, 12, 40])
+@pytest.mark.parametrize("k", [5, 12, 40, 64])
 def test_nufft_sums_and_gradients_match_direct_sums(k: int) -> None:
     basis = Basis.make(3.0, 2.0, k)
     rng = np.random.default_rng(0)

@@ -520,3 +520,61 @@ def write_text_file(path: str | os.PathLike[str], text: str) -> Path:
     out = Path(path)
     out.write_text(text, encoding="utf-8")
     return out
+
+
+def write_bytes_file(path: str | os.PathLike[str], data: bytes) -> Path:
+    """Write bytes (a zip, a PNG, ...)."""
+    out = Path(path)
+    out.write_bytes(data)
+    return out
+
+
+def read_preview(
+    path: str | os.PathLike[str],
+    *,
+    max_side: int = 1024,
+    fill_value: float | None = None,
+    fill_tolerance: float = 0.0,
+    max_read_bytes: int | None = None,
+) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.bool_], Affine, str]:
+    """Read a GeoTIFF decimated to at most ``max_side`` pixels on its long side, as 8-bit colour.
+
+    Returns ``(rgb, valid, transform, crs)``: ``rgb`` ``(3, rows, cols)`` uint8 (one band is shown as grey;
+    bands that are not 8-bit are stretched from their 2nd to their 98th percentile), ``valid`` where there is
+    imagery (as :func:`read_valid_mask`), the affine of the decimated grid and the raster's CRS.
+
+    Raises
+    ------
+    RasterError
+        As :func:`read_valid_mask`.
+    """
+    p = _checked_path(path)
+    with open_geotiff(p) as ds:
+        info = _info_from_dataset(ds, p.name, None)
+        _check_blocks(ds, p.stat().st_size, p.name)
+        scale = min(1.0, float(max_side) / max(ds.width, ds.height))
+        rows, cols = max(1, round(ds.height * scale)), max(1, round(ds.width * scale))
+        budget = DEFAULT_MAX_READ_BYTES if max_read_bytes is None else int(max_read_bytes)
+        need = rows * cols * ds.count * np.dtype(ds.dtypes[0]).itemsize
+        if need > budget:
+            raise RasterError(f"a {rows} x {cols} preview of {p.name!r} needs {need} bytes, over {budget}")
+        transform = ds.transform @ Affine.scale(ds.width / cols, ds.height / rows)
+        interp = [ci.name for ci in ds.colorinterp]
+        colour = [i for i, name in enumerate(interp) if name != "alpha"] or [0]
+        try:
+            px = ds.read(out_shape=(ds.count, rows, cols), masked=False)
+            valid = _decimated_mask(ds, rows, cols, fill_value, fill_tolerance)
+        except RasterioError as exc:
+            raise RasterError(f"{p.name!r} has corrupt or truncated image data; re-export the GeoTIFF") from exc
+    bands = [px[i] for i in (colour[:3] if len(colour) >= 3 else colour[:1])]
+    out = []
+    for b in bands:
+        if b.dtype == np.uint8:
+            out.append(b)
+            continue
+        vals = b[valid & np.isfinite(b)] if valid.any() else b[np.isfinite(b)]
+        lo, hi = np.percentile(vals, [2, 98]) if vals.size else (0.0, 1.0)
+        span = float(hi - lo) or 1.0
+        out.append(np.clip((np.nan_to_num(b.astype(np.float64), nan=lo) - lo) / span * 255, 0, 255).astype(np.uint8))
+    rgb = np.stack(out * 3 if len(out) == 1 else out[:3])
+    return rgb, valid, transform, info.crs

@@ -77,6 +77,7 @@ def scene_to_problem(
     entries: list[dict[str, Any]] = []
     for i, t in enumerate(team):
         entry = dict(t)
+        entry.pop("vehicle", None)  # mission settings for the exports (geo.layers), not the planner's
         if entry.get("start_candidates") or entry.get("start_regions"):
             raise InvalidGeometryError(
                 f"team[{i}] carries start_candidates / start_regions; give start zones as GeoJSON instead"

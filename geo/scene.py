@@ -141,6 +141,9 @@ class Scene:
         What was read, repaired and dropped (JSON-ready).
     raster
         The orthomosaic's header.
+    damage_polygons, damage_classes
+        The damage polygons used (on the imagery, repaired), domain metres, and the class of each
+        (``None`` when no damage was given).
     """
 
     information_map: npt.NDArray[np.float64]
@@ -153,6 +156,8 @@ class Scene:
     report: dict[str, Any]
     raster: RasterInfo
     options: SceneOptions = field(default_factory=SceneOptions)
+    damage_polygons: Any = None
+    damage_classes: Any = None
 
     def candidates_for(self, robot_type: str) -> TypeCandidates:
         """The start set of ``robot_type``, building it from the zones if it was not precomputed.
@@ -306,6 +311,7 @@ def build_scene(
     grid_tf = Affine(dx, 0.0, 0.0, 0.0, -dy, height_m)  # pixel (col, row) -> domain metres, row 0 north
     weights = opts.weights()
     damage_part = np.zeros((ny, nx), dtype=np.float64)
+    damage_used: tuple[Any, Any] = (None, None)
     if damage is not None:
         ds = read_damage(
             damage,
@@ -335,6 +341,7 @@ def build_scene(
                 "annotations belong to this orthomosaic and their CRS"
             )
         geoms, classes = geoms[inside], ds.classes[inside]
+        damage_used = (geoms, classes)
         for cls in DAMAGE_CLASSES:
             sel = classes == cls
             if not sel.any() or weights[cls] == 0:
@@ -374,6 +381,8 @@ def build_scene(
         report=report,
         raster=info,
         options=opts,
+        damage_polygons=damage_used[0],
+        damage_classes=damage_used[1],
     )
     cands, zrep = scene._build_candidates(names)
     scene.candidates = cands

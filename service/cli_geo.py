@@ -99,7 +99,7 @@ def _starts(doc: dict[str, Any], scene: Any) -> Any:
     return doc.get("starts")
 
 
-def _prepare(cmd: str, args: argparse.Namespace) -> tuple[Any, Any] | int:
+def _prepare(cmd: str, args: argparse.Namespace) -> tuple[Any, Any, list[Any]] | int:
     """Build the scene and the problem and write the prepare outputs; an int is an exit code."""
     import geo
     from geo.errors import GeoError
@@ -150,7 +150,7 @@ def _prepare(cmd: str, args: argparse.Namespace) -> tuple[Any, Any] | int:
     write_json_file(out / "problem.json", spec.model_dump(mode="json"))
     write_json_file(out / "report.json", scene.report, indent=1)
     print(f"ergosar {cmd}: {scene.report['message']}", file=sys.stderr)
-    return scene, spec
+    return scene, spec, list(team)
 
 
 def run_prepare(args: argparse.Namespace) -> int:
@@ -164,21 +164,30 @@ def run_prepare(args: argparse.Namespace) -> int:
     return 0
 
 
-def _exports(out: Path, wanted: set[str], scene: Any, spec: Any, result: Any, altitude_m: float) -> None:
+def _exports(
+    out: Path, wanted: set[str], scene: Any, spec: Any, result: Any, altitude_m: float, team: list[Any]
+) -> None:
+    """Write ``layers.json`` (what ``ergosar export`` reads) and the wanted export formats."""
     from geo import export
-    from geo.io import write_geopackage, write_json_file, write_text_file
+    from geo.io import write_json_file, write_text_file
+    from geo.layers import build_layers
 
+    entries = []
+    for t in team:  # --altitude-m for the aerial types whose entry sets no vehicle.altitude_m
+        if isinstance(t, dict) and t.get("motion", {}).get("model") != "diff_drive":
+            vehicle = {"altitude_m": altitude_m, **(t.get("vehicle") or {})}
+            t = {**t, "vehicle": vehicle}
+        entries.append(t)
+    layers = build_layers(scene, spec, result, team=entries)
+    write_json_file(out / "layers.json", layers.to_dict())
     if "qgc" in wanted:
         (out / "qgc").mkdir(exist_ok=True)
-        for name, doc in export.qgc_plans(scene, spec, result, altitude_m=altitude_m).items():
+        for name, doc in export.qgc_plans(layers).items():
             write_json_file(out / "qgc" / name, doc, indent=1)
             write_text_file(out / "qgc" / (name.removesuffix(".plan") + ".waypoints"), export.qgc_wpl(doc))
-    if "kml" in wanted:
-        write_text_file(out / "plan.kml", export.to_kml(scene, spec, result))
-    if "gpx" in wanted:
-        write_text_file(out / "plan.gpx", export.to_gpx(scene, spec, result))
-    if "gpkg" in wanted:
-        write_geopackage(out / "plan.gpkg", export.geopackage_layers(scene, spec, result))
+    for fmt in ("kml", "gpx", "gpkg"):
+        if fmt in wanted:
+            export.write_export(layers, fmt, out)
 
 
 def run_plan_site(args: argparse.Namespace) -> int:
@@ -190,7 +199,7 @@ def run_plan_site(args: argparse.Namespace) -> int:
     res = _prepare("plan-site", args)
     if isinstance(res, int):
         return res
-    scene, spec = res
+    scene, spec, team = res
     try:
         result = plan_spec(spec)
     except PlannerError as exc:
@@ -207,7 +216,7 @@ def run_plan_site(args: argparse.Namespace) -> int:
     unknown = wanted - {"qgc", "kml", "gpx", "gpkg"}
     if unknown:
         return _fail("plan-site", f"unknown --export format(s) {sorted(unknown)}; use qgc, kml, gpx, gpkg")
-    _exports(out, wanted, scene, spec, result, args.altitude_m)
+    _exports(out, wanted, scene, spec, result, args.altitude_m, team)
     print(
         f"ergosar plan-site: {result.status}, ergodic metric {result.ergodic_metric:.4e} "
         f"(normalised {result.ergodic_metric_normalized:.4e}) -> "

@@ -1,138 +1,287 @@
-"""Exporters read back: QGroundControl .plan, KML 2.2, GPX 1.1 (through GDAL), GeoPackage (pyogrio)."""
+"""Every export of a real plan read back by an independent reader, coordinates within 0.5 m of the GeoJSON.
+
+The plan: the WebODM orthophoto with the example start zones, two quadrotors and one ground robot, a short
+horizon, planned by the real planner. Readers: ``json`` against the QGroundControl fields of
+``service-conventions.md``, ``pymavlink.mavwp.MAVWPLoader`` (WPL), ``xml.etree`` (KML), ``gpxpy`` (GPX),
+``pyogrio`` (GeoPackage).
+"""
 
 from __future__ import annotations
 
 import json
 import xml.etree.ElementTree as ET
+import zipfile
 from pathlib import Path
 from typing import Any
 
+import gpxpy
 import numpy as np
 import pyogrio
 import pytest
-from pyogrio.raw import read
+import shapely
+from pymavlink import mavwp
+from pyproj import Geod, Transformer
 
 import geo
-from geo.export import geopackage_layers, qgc_plans, qgc_wpl, to_gpx, to_kml, waypoints
-from geo.io import write_geopackage, write_text_file
-from planner import Trajectory
+import planner
+from geo import export
+from geo.layers import PlanLayers, build_layers, vehicle_settings
 
-from .conftest import EXAMPLES, REAL, PlanStub, requires_shared
+from .conftest import EXAMPLES, REAL, requires_shared
 
+TOL_M = 0.5
+GEOD = Geod(ellps="WGS84")
 TEAM = [
-    {"name": "uav", "count": 1, "motion": {"model": "integrator", "max_speed": 2.0}},
+    {"name": "uav", "count": 2, "motion": {"model": "integrator", "max_speed": 2.0}, "vehicle": {"altitude_m": 40}},
     {"name": "ugv", "count": 1, "motion": {"model": "diff_drive", "max_speed": 1.0, "max_curvature": 0.5}},
 ]
 
 
+def dist_m(a: Any, b: Any) -> np.ndarray:
+    """Geodesic distances (m) between ``[lon, lat]`` rows of ``a`` and ``b``."""
+    a, b = np.asarray(a, dtype=float).reshape(-1, 2), np.asarray(b, dtype=float).reshape(-1, 2)
+    _, _, d = GEOD.inv(a[:, 0], a[:, 1], b[:, 0], b[:, 1])
+    return np.asarray(d)
+
+
 @pytest.fixture(scope="module")
-def plan() -> tuple[geo.Scene, Any, PlanStub]:
+def real_plan() -> tuple[PlanLayers, dict[str, Any]]:
     requires_shared()
     zones = json.loads((EXAMPLES / "webodm" / "start_zones.geojson").read_text())
     scene = geo.build_scene(
         REAL / "webodm" / "orthophoto.tif",
         start_zones=zones,
         team_names=["uav", "ugv"],
-        options=geo.SceneOptions(grid=32, fill_value=255, fill_tolerance=5),
+        options=geo.SceneOptions(grid=48, fill_value=255, fill_tolerance=5),
     )
-    spec = geo.scene_to_problem(scene, TEAM, method="multi_optimized", horizon_steps=50, dt=1.0, seed=0)
-    t = np.arange(50.0)
-    square = np.column_stack([50 + 10 * np.cos(t / 8), 50 + 10 * np.sin(t / 8)])
-    line = np.column_stack([40 + 0.5 * t, np.full(50, 60.0)])  # straight: simplifies to 2 waypoints
-    res = PlanStub(
-        [Trajectory("uav", 0, 0, square, {"kind": "domain"}), Trajectory("ugv", 0, 1, line, {"kind": "domain"})], t
+    planner_team = [{k: v for k, v in t.items() if k != "vehicle"} for t in TEAM]
+    spec = geo.scene_to_problem(
+        scene, planner_team, method="multi_optimized", horizon_steps=81, dt=1.0, seed=0, options={"max_iterations": 30}
     )
-    return scene, spec, res
+    result = planner.plan_spec(spec)
+    assert result.status != "failed"
+    layers = build_layers(scene, spec, result, team=TEAM, created="2026-01-02T03:04:05Z")
+    # what a job stores and an export later reads: through JSON and back
+    layers = PlanLayers.from_dict(json.loads(json.dumps(layers.to_dict())))
+    lines = {f["properties"]["name"]: f for f in layers.collection("trajectories")["features"]}
+    return layers, lines
 
 
-def test_waypoints_keep_ends_and_respect_the_cap() -> None:
-    t = np.arange(100.0)
-    straight = np.column_stack([t, 2 * t])
-    assert list(waypoints(straight)) == [0, 99]
-    zig = np.column_stack([t, (t % 2) * 5])
-    k = waypoints(zig, max_waypoints=10)
-    assert k[0] == 0 and k[-1] == 99 and len(k) <= 10
-    assert list(waypoints(zig, tolerance_m=0, max_waypoints=1000)) == list(range(100))
+def test_geojson_is_rfc7946_with_every_layer(real_plan: tuple[PlanLayers, dict[str, Any]], tmp_path: Path) -> None:
+    layers, lines = real_plan
+    doc = json.loads(export.write_export(layers, "geojson", tmp_path).read_text())
+    assert doc["type"] == "FeatureCollection" and "crs" not in doc
+    by_layer: dict[str, list[Any]] = {}
+    for f in doc["features"]:
+        by_layer.setdefault(f["properties"]["layer"], []).append(f)
+    assert {k: len(v) for k, v in by_layer.items()} == {"start_zones": 5, "trajectories": 3, "starts": 3}
+    for f in by_layer["trajectories"]:
+        coords = f["geometry"]["coordinates"]
+        assert len(coords) == len(f["properties"]["t_s"]) == 81
+        for lon, lat in coords:
+            assert -180 <= lon <= 180 and -90 <= lat <= 90
+            assert len(repr(lon).split(".")[1]) <= 7 and len(repr(lat).split(".")[1]) <= 7
+        assert coords[0] == f["properties"]["start"]
+    for f in by_layer["start_zones"]:
+        if f["geometry"]["type"] == "Polygon":
+            ring = f["geometry"]["coordinates"][0]
+            assert shapely.LinearRing(ring).is_ccw  # RFC 7946 right-hand rule
+    # the same collections one by one
+    assert [len(layers.collection(n)["features"]) for n in ("trajectories", "starts", "no_go_zones")] == [3, 3, 0]
 
 
-def test_qgc_plan_per_vehicle(plan: tuple[geo.Scene, Any, PlanStub], tmp_path: Path) -> None:
-    scene, spec, res = plan
-    plans = qgc_plans(scene, spec, res, altitude_m=25.0)
-    assert sorted(plans) == ["robot-0-uav.plan", "robot-1-ugv.plan"]
+def _ground_track_m(coords: list[list[float]]) -> np.ndarray:
+    lon0, lat0 = coords[0]
+    zone = int((lon0 + 180) // 6) + 1
+    tf = Transformer.from_crs("EPSG:4326", f"EPSG:{32600 + zone if lat0 >= 0 else 32700 + zone}", always_xy=True)
+    x, y = tf.transform(*np.asarray(coords).T)
+    return np.column_stack([x, y])
+
+
+def test_qgc_plans_per_robot_in_a_zip(real_plan: tuple[PlanLayers, dict[str, Any]], tmp_path: Path) -> None:
+    layers, lines = real_plan
+    path = export.write_export(layers, "plan", tmp_path)
+    assert path.name == "plan-qgc.zip"
+    with zipfile.ZipFile(path) as zf:
+        assert sorted(zf.namelist()) == ["robot-0-uav.plan", "robot-1-uav.plan", "robot-2-ugv.plan"]
+        docs = {n: json.loads(zf.read(n)) for n in zf.namelist()}
+    for name, doc in docs.items():
+        line = lines[name.removesuffix(".plan")]
+        coords = line["geometry"]["coordinates"]
+        assert doc["fileType"] == "Plan" and doc["version"] == 1 and doc["groundStation"] == "ergosar"
+        assert doc["geoFence"] == {"circles": [], "polygons": [], "version": 2}
+        assert doc["rallyPoints"] == {"points": [], "version": 2}
+        m = doc["mission"]
+        assert m["version"] == 2 and m["firmwareType"] == 12 and m["globalPlanAltitudeMode"] == 1
+        home = m["plannedHomePosition"]
+        assert dist_m([home[1], home[0]], coords[0])[0] < TOL_M  # lat before lon
+        items = m["items"]
+        assert [it["doJumpId"] for it in items] == list(range(1, len(items) + 1))
+        assert all(it["type"] == "SimpleItem" and it["frame"] == 3 and len(it["params"]) == 7 for it in items)
+        cmds = [it["command"] for it in items]
+        wps = [it for it in items if it["command"] == 16]
+        if "uav" in name:
+            assert m["vehicleType"] == 2 and m["cruiseSpeed"] == m["hoverSpeed"] == 2.0
+            assert cmds[0] == 22 and cmds[-1] == 21 and set(cmds[1:-1]) == {16}
+            assert dist_m([items[0]["params"][5], items[0]["params"][4]], coords[0])[0] < TOL_M  # takeoff at start
+            assert all(it["params"][6] == 40.0 for it in wps)  # vehicle.altitude_m of the team entry
+        else:
+            assert m["vehicleType"] == 10 and m["cruiseSpeed"] == 1.0 and set(cmds) == {16}
+            assert all(it["params"][6] == 0.0 for it in wps)
+        wp_ll = [[it["params"][5], it["params"][4]] for it in wps]
+        assert dist_m(wp_ll[0], coords[0])[0] < TOL_M and dist_m(wp_ll[-1], coords[-1])[0] < TOL_M
+        assert len(wps) < len(coords)  # thinned
+        # every planned sample within the tolerance of the waypoint polyline, on the ground, in metres
+        track, wp_xy = _ground_track_m(coords), _ground_track_m(wp_ll)
+        poly = shapely.LineString(wp_xy)
+        assert max(poly.distance(shapely.Point(p)) for p in track) <= export.DEFAULT_TOLERANCE_M + 0.05
+        if "ugv" in name:
+            assert len(export.corner_violations(wp_xy, np.arange(len(wp_xy)), 1 / 0.5)) == 0
+
+
+def test_wpl_read_back_by_pymavlink(real_plan: tuple[PlanLayers, dict[str, Any]], tmp_path: Path) -> None:
+    layers, lines = real_plan
+    path = export.write_export(layers, "wpl", tmp_path)
+    plans = export.qgc_plans(layers)
+    with zipfile.ZipFile(path) as zf:
+        assert sorted(zf.namelist()) == ["robot-0-uav.waypoints", "robot-1-uav.waypoints", "robot-2-ugv.waypoints"]
+        zf.extractall(tmp_path / "wpl")
     for name, doc in plans.items():
-        write_text_file(tmp_path / name, json.dumps(doc))
-    uav = json.loads((tmp_path / "robot-0-uav.plan").read_text())
-    gj = geo.plan_to_geojson(scene, spec, res)["trajectories"]["features"]
-    assert uav["fileType"] == "Plan" and uav["version"] == 1
-    m = uav["mission"]
-    assert m["firmwareType"] == 12 and m["vehicleType"] == 2 and m["cruiseSpeed"] == 2.0
-    cmds = [it["command"] for it in m["items"]]
-    assert cmds[0] == 22 and cmds[-1] == 21 and set(cmds[1:-1]) == {16}
-    assert [it["doJumpId"] for it in m["items"]] == list(range(1, len(cmds) + 1))
-    lon0, lat0 = gj[0]["geometry"]["coordinates"][0]
-    assert m["plannedHomePosition"] == [lat0, lon0, 0]
-    first_wp = m["items"][1]["params"]
-    assert first_wp[4:] == [lat0, lon0, 25.0]  # lat before lon
-    assert all(it["frame"] == 3 for it in m["items"])
-    ugv = plans["robot-1-ugv.plan"]["mission"]
-    assert ugv["vehicleType"] == 10 and [it["command"] for it in ugv["items"]] == [16, 16]
-    assert uav["geoFence"] == {"circles": [], "polygons": [], "version": 2}
+        loader = mavwp.MAVWPLoader()
+        n = loader.load(str(tmp_path / "wpl" / (name.removesuffix(".plan") + ".waypoints")))
+        items = doc["mission"]["items"]
+        assert n == len(items) + 1
+        home = loader.wp(0)
+        coords = lines[name.removesuffix(".plan")]["geometry"]["coordinates"]
+        assert dist_m([home.y, home.x], coords[0])[0] < TOL_M
+        for i, it in enumerate(items, start=1):
+            w = loader.wp(i)
+            assert w.command == it["command"] and w.frame == 3 and w.seq == i
+            assert dist_m([w.y, w.x], [it["params"][5], it["params"][4]])[0] < TOL_M
+            assert w.z == pytest.approx(it["params"][6])
 
 
-def test_kml_reads_back(plan: tuple[geo.Scene, Any, PlanStub], tmp_path: Path) -> None:
-    scene, spec, res = plan
-    text = to_kml(scene, spec, res)
-    p = write_text_file(tmp_path / "plan.kml", text)
+def test_kml_placemarks_styled_by_type(real_plan: tuple[PlanLayers, dict[str, Any]], tmp_path: Path) -> None:
+    layers, lines = real_plan
+    root = ET.parse(export.write_export(layers, "kml", tmp_path)).getroot()
     ns = {"k": "http://www.opengis.net/kml/2.2"}
-    root = ET.parse(p).getroot()
-    coords = root.findall(".//k:Placemark/k:LineString/k:coordinates", ns)
-    assert len(coords) == 2
-    pts = [tuple(map(float, c.split(","))) for c in coords[0].text.split()]
-    gj = geo.plan_to_geojson(scene, spec, res)["trajectories"]["features"][0]["geometry"]["coordinates"]
-    assert len(pts) == 50
-    np.testing.assert_allclose([p[:2] for p in pts], gj, atol=1e-7)
-    if "KML" in pyogrio.list_drivers() or "LIBKML" in pyogrio.list_drivers():
-        info = pyogrio.read_info(p)
-        assert info["features"] >= 2
+    styles = {s.get("id") for s in root.iter("{http://www.opengis.net/kml/2.2}Style")}
+    assert {"type-uav", "type-ugv"} <= styles
+    paths = root.findall(".//k:Placemark[k:LineString]", ns)
+    starts = root.findall(".//k:Placemark[k:Point]", ns)
+    assert len(paths) == 3 and len(starts) == 3  # zones are MultiGeometry placemarks
+    for pm in paths:
+        name = pm.findtext("k:name", namespaces=ns).removesuffix(" path")
+        assert pm.findtext("k:styleUrl", namespaces=ns).lstrip("#") in styles
+        pts = np.asarray(
+            [list(map(float, c.split(","))) for c in pm.findtext(".//k:coordinates", namespaces=ns).split()]
+        )
+        coords = lines[name]["geometry"]["coordinates"]
+        assert len(pts) == len(coords)
+        assert dist_m(pts[:, :2], coords).max() < TOL_M
+        assert set(pts[:, 2]) == ({40.0} if "uav" in name else {0.0})
+    zones = root.findall(".//k:Folder[k:name='start_zones']/k:Placemark", ns)
+    assert len(zones) == 5
 
 
-def test_gpx_reads_back_through_gdal(plan: tuple[geo.Scene, Any, PlanStub], tmp_path: Path) -> None:
-    scene, spec, res = plan
-    p = write_text_file(tmp_path / "plan.gpx", to_gpx(scene, spec, res))
-    root = ET.parse(p).getroot()
-    assert root.tag == "{http://www.topografix.com/GPX/1/1}gpx" and root.attrib["version"] == "1.1"
-    _, _, geom, fields = read(p, layer="routes")
-    assert len(geom) == 2
-    _, _, pgeom, pfields = read(p, layer="route_points")
-    import shapely
+def test_gpx_tracks_with_times(real_plan: tuple[PlanLayers, dict[str, Any]], tmp_path: Path) -> None:
+    layers, lines = real_plan
+    with export.write_export(layers, "gpx", tmp_path).open() as fh:
+        g = gpxpy.parse(fh)
+    assert len(g.tracks) == 3 and len(g.routes) == 3
+    for trk in g.tracks:
+        pts = trk.segments[0].points
+        coords = lines[trk.name]["geometry"]["coordinates"]
+        assert len(pts) == len(coords)
+        assert dist_m([[p.longitude, p.latitude] for p in pts], coords).max() < TOL_M
+        t = np.asarray([(p.time - pts[0].time).total_seconds() for p in pts])
+        np.testing.assert_allclose(t, lines[trk.name]["properties"]["t_s"], atol=1e-3)
+        assert pts[0].time.isoformat().startswith("2026-01-02T03:04:05")
+    for rte in g.routes:
+        coords = lines[rte.name]["geometry"]["coordinates"]
+        assert dist_m([rte.points[0].longitude, rte.points[0].latitude], coords[0])[0] < TOL_M
 
-    first = shapely.from_wkb(pgeom[0])
-    gj = geo.plan_to_geojson(scene, spec, res)["trajectories"]["features"][0]["geometry"]["coordinates"][0]
-    assert (first.x, first.y) == pytest.approx(tuple(gj), abs=1e-7)
 
-
-def test_geopackage_layers_in_utm(plan: tuple[geo.Scene, Any, PlanStub], tmp_path: Path) -> None:
-    scene, spec, res = plan
-    p = write_geopackage(tmp_path / "plan.gpkg", geopackage_layers(scene, spec, res))
-    layers = {name for name, _ in pyogrio.list_layers(p)}
-    assert {"trajectories", "starts", "start_regions"} <= layers
-    meta, _, geom, fields = read(p, layer="trajectories")
+def test_geopackage_layers_in_the_mosaic_crs(real_plan: tuple[PlanLayers, dict[str, Any]], tmp_path: Path) -> None:
+    layers, lines = real_plan
+    path = export.write_export(layers, "gpkg", tmp_path)
+    got = {name for name, _ in pyogrio.list_layers(path)}
+    assert got == {"trajectories", "starts", "start_zones", "no_go_zones", "damage", "information_map_footprint"}
+    counts = {name: pyogrio.read_info(path, layer=name)["features"] for name in got}
+    assert counts == {
+        "trajectories": 3,
+        "starts": 3,
+        "start_zones": 5,
+        "no_go_zones": 0,
+        "damage": 0,
+        "information_map_footprint": 1,
+    }
+    meta, _, geom, fields = pyogrio.raw.read(path, layer="trajectories")
     assert meta["crs"] == "EPSG:32615"
-    assert list(fields[meta["fields"].tolist().index("robot_type")]) == ["uav", "ugv"]
-    import shapely
+    names = list(fields[list(meta["fields"]).index("name")])
+    to_ll = Transformer.from_crs("EPSG:32615", "EPSG:4326", always_xy=True)
+    for name, wkb in zip(names, geom, strict=True):
+        xy = np.asarray(shapely.from_wkb(wkb).coords)
+        ll = np.column_stack(to_ll.transform(xy[:, 0], xy[:, 1]))
+        assert dist_m(ll, lines[name]["geometry"]["coordinates"]).max() < TOL_M
+    # the trajectories lie inside the information map's footprint (grown by one cell for the sensor's reach)
+    _, _, fp, _ = pyogrio.raw.read(path, layer="information_map_footprint")
+    footprint = shapely.from_wkb(fp[0]).buffer(5.0)
+    assert all(footprint.contains(shapely.from_wkb(g)) for g in geom)
 
-    line = shapely.from_wkb(geom[0])
-    np.testing.assert_allclose(np.asarray(line.coords)[0], scene.georef.domain_to_crs(res.trajectories[0].positions[0]))
+
+def test_waypoints_keep_ends_cap_and_tolerance() -> None:
+    t = np.arange(100.0)
+    assert list(export.waypoints(np.column_stack([t, 2 * t]))) == [0, 99]
+    zig = np.column_stack([t, (t % 2) * 5])
+    k = export.waypoints(zig, max_waypoints=10)
+    assert k[0] == 0 and k[-1] == 99 and len(k) <= 10
+    assert list(export.waypoints(zig, tolerance_m=0, max_waypoints=1000)) == list(range(100))
+    wavy = np.column_stack([t, 3 * np.sin(t / 7)])
+    keep = export.waypoints(wavy, tolerance_m=0.2)
+    assert 2 < len(keep) < 100 and export.max_deviation_m(wavy, keep) <= 0.2 + 1e-9
 
 
-def test_qgc_wpl_text(plan: tuple[geo.Scene, Any, PlanStub]) -> None:
-    scene, spec, res = plan
-    doc = qgc_plans(scene, spec, res)["robot-0-uav.plan"]
-    lines = qgc_wpl(doc).splitlines()
-    assert lines[0] == "QGC WPL 110"
-    rows = [ln.split("\t") for ln in lines[1:]]
-    assert all(len(r) == 12 for r in rows) and [int(r[0]) for r in rows] == list(range(len(rows)))
-    items = doc["mission"]["items"]
-    assert len(rows) == len(items) + 1
-    assert int(rows[1][3]) == 22 and int(rows[-1][3]) == 21
-    assert float(rows[2][8]) == items[1]["params"][4] and float(rows[2][9]) == items[1]["params"][5]
+def _unicycle(v: float, turn_rates: np.ndarray, dt: float = 1.0) -> np.ndarray:
+    theta = np.concatenate([[0.0], np.cumsum(turn_rates * dt)])
+    steps = np.column_stack([np.cos(theta[:-1]), np.sin(theta[:-1])]) * v * dt
+    return np.vstack([[0.0, 0.0], np.cumsum(steps, axis=0)])
+
+
+def test_ground_robot_waypoints_keep_the_curvature_limit() -> None:
+    kappa, v = 0.25, 1.0  # turning radius 4 m
+    rates = np.concatenate([np.zeros(20), np.full(13, kappa * v), np.zeros(20), np.full(13, -kappa * v), np.zeros(20)])
+    path = _unicycle(v, rates)
+    plain = export.waypoints(path, tolerance_m=1.0)
+    assert len(export.corner_violations(path, plain, 1 / kappa)) > 0  # Douglas-Peucker alone cuts the bends
+    keep = export.waypoints(path, tolerance_m=1.0, max_curvature=kappa)
+    assert len(export.corner_violations(path, keep, 1 / kappa)) == 0
+    assert export.max_deviation_m(path, keep) <= 1.0 + 1e-9 and len(keep) < len(path)
+
+
+def test_vehicle_settings_defaults_and_errors() -> None:
+    assert vehicle_settings({"model": "integrator", "max_speed": 3.0}) == {
+        "altitude_m": 30.0,
+        "cruise_speed_m_s": 3.0,
+        "firmware": "px4",
+        "frame": "multirotor",
+    }
+    rover = vehicle_settings({"model": "diff_drive", "max_speed": 1.0, "max_curvature": 1}, {"firmware": "ardupilot"})
+    assert rover["frame"] == "rover" and rover["altitude_m"] == 0.0 and rover["firmware"] == "ardupilot"
+    with pytest.raises(geo.errors.GeoError, match="firmware"):
+        vehicle_settings({"model": "integrator", "max_speed": 1}, {"firmware": "betaflight"})
+
+
+def test_ardupilot_firmware_and_a_single_robot_is_one_file(
+    real_plan: tuple[PlanLayers, dict[str, Any]], tmp_path: Path
+) -> None:
+    layers, _ = real_plan
+    one = PlanLayers.from_dict(layers.to_dict() | {"robots": layers.to_dict()["robots"][:1]})
+    one.robots[0].vehicle["firmware"] = "ardupilot"
+    path = export.write_export(one, "plan", tmp_path)
+    assert path.name == "robot-0-uav.plan"
+    assert json.loads(path.read_text())["mission"]["firmwareType"] == 3
+    name, media, _ = export.export_bytes(one, "wpl")
+    assert name == "robot-0-uav.waypoints" and media.startswith("text/plain")
+    with pytest.raises(geo.errors.GeoError, match="unknown export format"):
+        export.export_bytes(one, "shp")

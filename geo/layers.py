@@ -1,0 +1,430 @@
+"""The layers of a finished plan, in one JSON-ready document every export and the viewer are built from.
+
+:func:`build_layers` turns a scene, its problem and the planner's result into :class:`PlanLayers`: one
+:class:`RobotTrack` per robot (working-CRS coordinates, times, motion and vehicle settings) and the
+polygon / point layers of the site (start zones, no-go zones, damage polygons by class, the information
+map's footprint), all in the scene's working CRS (metres for UTM). :meth:`PlanLayers.to_dict` /
+:meth:`PlanLayers.from_dict` round-trip it through JSON, so a service can write it once when a job ends
+and build any export later without opening a raster.
+
+The layer list is :data:`SITE_LAYERS`; a new site layer is one entry there plus its builder in
+:func:`_site_features`.
+
+Vehicle settings per team entry (``vehicle`` member of the entry, all optional), defaults in
+:data:`VEHICLE_DEFAULTS`:
+
+- ``altitude_m``: flight altitude above the start (home), metres: 30 for ``integrator`` (aerial) robots,
+  0 for ``diff_drive`` (ground) robots;
+- ``cruise_speed_m_s``: mission speed, m/s: the entry's ``motion.max_speed``;
+- ``firmware``: ``px4`` (default) or ``ardupilot``;
+- ``frame``: ``multirotor`` for integrator robots, ``rover`` for diff-drive robots.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import shapely
+import shapely.geometry
+from shapely.geometry.polygon import orient
+
+from geo.errors import GeoError
+from geo.georef import transform_xy
+from geo.output import DECIMALS, plan_to_geojson
+
+FORMAT = "ergosar-plan-layers"
+VERSION = 1
+
+SITE_LAYERS: tuple[str, ...] = ("start_zones", "no_go_zones", "damage", "information_map_footprint")
+"""Polygon / point layers of the site, in drawing order (bottom first)."""
+
+PLAN_LAYERS: tuple[str, ...] = ("trajectories", "starts")
+"""Layers of the plan itself."""
+
+ALL_LAYERS: tuple[str, ...] = SITE_LAYERS + PLAN_LAYERS
+
+FIRMWARES = ("px4", "ardupilot")
+FRAMES = ("multirotor", "rover")
+
+VEHICLE_DEFAULTS: dict[str, dict[str, Any]] = {
+    "integrator": {"altitude_m": 30.0, "firmware": "px4", "frame": "multirotor"},
+    "diff_drive": {"altitude_m": 0.0, "firmware": "px4", "frame": "rover"},
+}
+"""Defaults of the vehicle settings by motion model (``cruise_speed_m_s`` defaults to ``max_speed``)."""
+
+
+def vehicle_settings(motion: Mapping[str, Any], vehicle: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Return the effective vehicle settings of a team entry: ``vehicle`` over the defaults of its motion.
+
+    Parameters
+    ----------
+    motion
+        The entry's ``motion`` (``model``, ``max_speed`` m/s, ``max_curvature`` 1/m).
+    vehicle
+        The entry's optional ``vehicle`` member (``altitude_m``, ``cruise_speed_m_s``, ``firmware``, ``frame``).
+
+    Raises
+    ------
+    GeoError
+        An unknown firmware or frame, or a non-positive speed / negative altitude.
+    """
+    model = str(motion.get("model", "integrator"))
+    out: dict[str, Any] = dict(VEHICLE_DEFAULTS.get(model, VEHICLE_DEFAULTS["integrator"]))
+    out["cruise_speed_m_s"] = float(motion.get("max_speed", 5.0))
+    for k, v in (vehicle or {}).items():
+        if v is not None:
+            out[k] = v
+    if out["firmware"] not in FIRMWARES:
+        raise GeoError(f"vehicle.firmware {out['firmware']!r} is not one of {list(FIRMWARES)}")
+    if out["frame"] not in FRAMES:
+        raise GeoError(f"vehicle.frame {out['frame']!r} is not one of {list(FRAMES)}")
+    if not float(out["cruise_speed_m_s"]) > 0:
+        raise GeoError("vehicle.cruise_speed_m_s must be positive (m/s)")
+    if not float(out["altitude_m"]) >= 0:
+        raise GeoError("vehicle.altitude_m must be >= 0 (metres above the start)")
+    out["altitude_m"] = float(out["altitude_m"])
+    out["cruise_speed_m_s"] = float(out["cruise_speed_m_s"])
+    return out
+
+
+@dataclass
+class RobotTrack:
+    """One robot's planned path.
+
+    Attributes
+    ----------
+    robot_index, robot_type, type_index
+        Global index (team order), team entry name, index within the entry.
+    start_zone, start_kind
+        Name of the start zone (or ``None``) and where the start came from (``region``, ``candidate``...).
+    motion
+        The team entry's motion (``model``, ``max_speed`` m/s, ``max_curvature`` 1/m).
+    vehicle
+        Effective vehicle settings (:func:`vehicle_settings`).
+    t_s
+        ``(T,)`` seconds from the start.
+    xy
+        ``(T, 2)`` working-CRS coordinates.
+    """
+
+    robot_index: int
+    robot_type: str
+    type_index: int
+    start_zone: str | None
+    start_kind: str | None
+    motion: dict[str, Any]
+    vehicle: dict[str, Any]
+    t_s: npt.NDArray[np.float64]
+    xy: npt.NDArray[np.float64]
+
+    @property
+    def name(self) -> str:
+        """File-name stem of this robot's exports: ``robot-<index>-<type>``."""
+        safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in self.robot_type)
+        return f"robot-{self.robot_index}-{safe}"
+
+    @property
+    def is_ground(self) -> bool:
+        """Whether the robot drives (diff-drive motion or a ``rover`` frame) rather than flies."""
+        return self.motion.get("model") == "diff_drive" or self.vehicle.get("frame") == "rover"
+
+    def properties(self) -> dict[str, Any]:
+        """Attribute table row (no times)."""
+        return {
+            "name": self.name,
+            "robot_type": self.robot_type,
+            "robot_index": self.robot_index,
+            "type_index": self.type_index,
+            "start_zone": self.start_zone,
+            "start_kind": self.start_kind,
+            "motion": self.motion.get("model"),
+            "duration_s": float(self.t_s[-1]) if len(self.t_s) else 0.0,
+        }
+
+
+@dataclass
+class PlanLayers:
+    """Every layer of a plan in the working CRS (see the module docstring).
+
+    Attributes
+    ----------
+    crs
+        Working CRS (``EPSG:<code>`` or WKT).
+    unit_m
+        Metres per CRS unit.
+    bounds
+        ``(left, bottom, right, top)`` of the planning domain in the working CRS.
+    robots
+        One :class:`RobotTrack` per robot, team order.
+    site
+        ``{layer: [{"geometry": GeoJSON geometry in the working CRS, "properties": {...}}]}`` for every
+        name of :data:`SITE_LAYERS` (a missing layer is empty).
+    created
+        ISO 8601 UTC time the plan was made; GPX times are this plus ``t_s``.
+    """
+
+    crs: str
+    unit_m: float
+    bounds: tuple[float, float, float, float]
+    robots: list[RobotTrack]
+    site: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
+    created: str = ""
+
+    def wgs84(self, xy: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """Working-CRS ``(..., 2)`` -> WGS84 ``(lon, lat)``, not rounded."""
+        return transform_xy(self.crs, "EPSG:4326", xy)
+
+    def lonlat(self, xy: npt.ArrayLike) -> list[list[float]]:
+        """Working-CRS ``(N, 2)`` -> ``[[lon, lat], ...]`` rounded to :data:`geo.output.DECIMALS`."""
+        ll = np.round(self.wgs84(np.asarray(xy, dtype=np.float64).reshape(-1, 2)), DECIMALS)
+        return [[float(a), float(b)] for a, b in ll]
+
+    def metres(self, xy: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """Working-CRS coordinates -> metres from the lower-left corner (x east, y north)."""
+        a = np.asarray(xy, dtype=np.float64)
+        return (a - np.asarray(self.bounds[:2])) * self.unit_m
+
+    def bounds_wgs84(self) -> tuple[float, float, float, float]:
+        """``(west, south, east, north)`` of the domain in WGS84 (densified edges)."""
+        left, bottom, right, top = self.bounds
+        n = 16
+        xs, ys = np.linspace(left, right, n), np.linspace(bottom, top, n)
+        ring = np.concatenate(
+            [
+                np.column_stack([xs, np.full(n, bottom)]),
+                np.column_stack([xs, np.full(n, top)]),
+                np.column_stack([np.full(n, left), ys]),
+                np.column_stack([np.full(n, right), ys]),
+            ]
+        )
+        ll = self.wgs84(ring)
+        return float(ll[:, 0].min()), float(ll[:, 1].min()), float(ll[:, 0].max()), float(ll[:, 1].max())
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready document (``format``, ``version``, coordinates at full precision)."""
+        return {
+            "format": FORMAT,
+            "version": VERSION,
+            "crs": self.crs,
+            "unit_m": self.unit_m,
+            "bounds": list(self.bounds),
+            "created": self.created,
+            "robots": [
+                {
+                    "robot_index": r.robot_index,
+                    "robot_type": r.robot_type,
+                    "type_index": r.type_index,
+                    "start_zone": r.start_zone,
+                    "start_kind": r.start_kind,
+                    "motion": r.motion,
+                    "vehicle": r.vehicle,
+                    "t_s": [float(t) for t in r.t_s],
+                    "xy": r.xy.tolist(),
+                }
+                for r in self.robots
+            ],
+            "site": {name: list(self.site.get(name, [])) for name in SITE_LAYERS},
+        }
+
+    @classmethod
+    def from_dict(cls, doc: Mapping[str, Any]) -> PlanLayers:
+        """Read a document written by :meth:`to_dict`.
+
+        Raises
+        ------
+        GeoError
+            Not a layers document, or a version this code does not read.
+        """
+        if not isinstance(doc, Mapping) or doc.get("format") != FORMAT:
+            raise GeoError(f"not an {FORMAT} document (no 'format': {FORMAT!r})")
+        if doc.get("version") != VERSION:
+            raise GeoError(f"{FORMAT} version {doc.get('version')!r} is not supported (this code reads {VERSION})")
+        try:
+            robots = [
+                RobotTrack(
+                    robot_index=int(r["robot_index"]),
+                    robot_type=str(r["robot_type"]),
+                    type_index=int(r.get("type_index", 0)),
+                    start_zone=r.get("start_zone"),
+                    start_kind=r.get("start_kind"),
+                    motion=dict(r.get("motion") or {}),
+                    vehicle=vehicle_settings(r.get("motion") or {}, r.get("vehicle")),
+                    t_s=np.asarray(r["t_s"], dtype=np.float64),
+                    xy=np.asarray(r["xy"], dtype=np.float64).reshape(-1, 2),
+                )
+                for r in doc["robots"]
+            ]
+            b = [float(v) for v in doc["bounds"]]
+            return cls(
+                crs=str(doc["crs"]),
+                unit_m=float(doc.get("unit_m", 1.0)),
+                bounds=(b[0], b[1], b[2], b[3]),
+                robots=robots,
+                site={name: list((doc.get("site") or {}).get(name, [])) for name in SITE_LAYERS},
+                created=str(doc.get("created", "")),
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            raise GeoError(f"malformed {FORMAT} document: {exc}") from exc
+
+    # -- WGS84 GeoJSON -------------------------------------------------------------------------------
+
+    def _geometry_lonlat(self, geom: Mapping[str, Any]) -> dict[str, Any]:
+        shp = shapely.geometry.shape(geom)
+        if shp.geom_type == "Polygon":
+            shp = orient(shp, 1.0)
+        elif shp.geom_type == "MultiPolygon":
+            shp = shapely.MultiPolygon([orient(p, 1.0) for p in shp.geoms])
+        out = shapely.transform(shp, lambda a: np.round(self.wgs84(a), DECIMALS))
+        return dict(shapely.geometry.mapping(out)) | {}
+
+    def collection(self, name: str) -> dict[str, Any]:
+        """One layer as an RFC 7946 FeatureCollection (WGS84 ``[lon, lat]``, 7 decimals, no ``crs``).
+
+        Trajectories carry ``t_s`` (one time per vertex, seconds) and ``start`` ``[lon, lat]``.
+        """
+        feats: list[dict[str, Any]] = []
+        if name == "trajectories":
+            for r in self.robots:
+                coords = self.lonlat(r.xy)
+                line = coords if len(coords) >= 2 else coords * 2
+                props = r.properties() | {"t_s": [round(float(t), 6) for t in r.t_s], "start": coords[0]}
+                feats.append(self._feature({"type": "LineString", "coordinates": line}, props))
+        elif name == "starts":
+            for r in self.robots:
+                feats.append(self._feature({"type": "Point", "coordinates": self.lonlat(r.xy[:1])[0]}, r.properties()))
+        elif name in SITE_LAYERS:
+            for f in self.site.get(name, []):
+                feats.append(self._feature(self._geometry_lonlat(f["geometry"]), dict(f.get("properties") or {})))
+        else:
+            raise GeoError(f"unknown layer {name!r}; layers are {list(ALL_LAYERS)}")
+        return {"type": "FeatureCollection", "features": feats}
+
+    @staticmethod
+    def _feature(geometry: dict[str, Any], properties: dict[str, Any]) -> dict[str, Any]:
+        return {"type": "Feature", "geometry": _plain(geometry), "properties": properties}
+
+    def collections(self) -> dict[str, dict[str, Any]]:
+        """Every layer of :data:`ALL_LAYERS` as its own FeatureCollection."""
+        return {name: self.collection(name) for name in ALL_LAYERS}
+
+
+def _plain(obj: Any) -> Any:
+    """Tuples -> lists, numpy floats -> float (shapely's ``mapping`` returns tuples)."""
+    if isinstance(obj, dict):
+        return {k: _plain(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, np.floating | np.integer):
+        return obj.item()
+    return obj
+
+
+def _crs_feature(geom: Any, props: dict[str, Any]) -> dict[str, Any]:
+    return {"geometry": _plain(shapely.geometry.mapping(geom)), "properties": props}
+
+
+def _site_features(scene: Any) -> dict[str, list[dict[str, Any]]]:
+    """The site layers of a scene in its working CRS."""
+    georef = scene.georef
+    to_crs = georef.domain_to_crs
+    out: dict[str, list[dict[str, Any]]] = {name: [] for name in SITE_LAYERS}
+    for i, z in enumerate(scene.zones or []):
+        g = z.geometry
+        if z.crs != georef.crs:
+            g = shapely.transform(g, lambda a, src=z.crs: transform_xy(src, georef.crs, a))
+        types = list(z.robot_types) if z.robot_types is not None else None
+        out["start_zones"].append(
+            _crs_feature(g, {"name": z.name, "robot_types": ",".join(types) if types else "", "index": i})
+        )
+    for i, z in enumerate(getattr(scene, "no_go_zones", None) or []):
+        g = getattr(z, "geometry", z)
+        name = getattr(z, "name", f"no-go-{i}")
+        out["no_go_zones"].append(_crs_feature(shapely.transform(g, to_crs), {"name": name, "index": i}))
+    polys = getattr(scene, "damage_polygons", None)
+    classes = getattr(scene, "damage_classes", None)
+    if polys is not None and classes is not None:
+        weights = scene.options.weights()
+        for i, (g, c) in enumerate(zip(polys, classes, strict=True)):
+            props = {"damage_class": str(c), "weight": float(weights.get(str(c), 0.0)), "index": i}
+            out["damage"].append(_crs_feature(shapely.transform(g, to_crs), props))
+    fp = information_footprint(scene.information_map, georef)
+    if fp is not None:
+        out["information_map_footprint"].append(
+            _crs_feature(fp, {"name": "information map > 0", "area_m2": float(fp.area) * georef.unit_m**2})
+        )
+    return out
+
+
+def information_footprint(grid: npt.ArrayLike, georef: Any) -> Any:
+    """The cells of a planner grid (row 0 south) with a positive value, as one (Multi)Polygon in the CRS."""
+    from rasterio.features import shapes
+
+    raster = np.ascontiguousarray(georef.grid_to_raster(np.asarray(grid) > 0).astype(np.uint8))
+    polys = [shapely.geometry.shape(g) for g, v in shapes(raster, mask=raster.astype(bool)) if v]
+    if not polys:
+        return None
+    tf = georef.grid_transform
+    merged = shapely.union_all(polys)
+    return shapely.transform(merged, lambda a: np.column_stack([tf.c + a[:, 0] * tf.a, tf.f + a[:, 1] * tf.e]))
+
+
+def build_layers(
+    scene: Any,
+    spec: Any,
+    result: Any,
+    *,
+    team: Sequence[Mapping[str, Any]] | None = None,
+    created: str | None = None,
+) -> PlanLayers:
+    """Collect the layers of a finished plan.
+
+    Parameters
+    ----------
+    scene
+        The :class:`geo.Scene` the problem was built from.
+    spec
+        Its :class:`planner.spec.ProblemSpec`.
+    result
+        The ``planner.PlanResult`` (``trajectories`` in domain metres, ``times_s`` seconds).
+    team
+        The team entries as given (for their optional ``vehicle`` member); default: the spec's team.
+    created
+        ISO 8601 time of the plan (default: now, UTC).
+    """
+    gj = plan_to_geojson(scene, spec, result)  # the start-zone names and the validity checks
+    entries = {str(t.get("name")): t for t in (team or []) if isinstance(t, Mapping)}
+    motions = {t.name: t.motion.model_dump() for t in spec.team}
+    times = np.asarray(result.times_s, dtype=np.float64).ravel()
+    robots = []
+    for tr, f in zip(result.trajectories, gj["trajectories"]["features"], strict=True):
+        props = f["properties"]
+        motion = motions.get(tr.type_name, {"model": "integrator", "max_speed": 5.0})
+        pos = np.asarray(tr.positions, dtype=np.float64)
+        robots.append(
+            RobotTrack(
+                robot_index=int(tr.robot),
+                robot_type=str(tr.type_name),
+                type_index=int(tr.index),
+                start_zone=props.get("start_zone"),
+                start_kind=props.get("start_kind"),
+                motion=motion,
+                vehicle=vehicle_settings(motion, entries.get(tr.type_name, {}).get("vehicle")),
+                t_s=times[: len(pos)].copy(),
+                xy=scene.georef.domain_to_crs(pos),
+            )
+        )
+    now = created or dt.datetime.now(dt.UTC).replace(microsecond=0).isoformat().replace("+00:00", "Z")
+    b = scene.georef.bounds
+    return PlanLayers(
+        crs=scene.georef.crs,
+        unit_m=float(scene.georef.unit_m),
+        bounds=(float(b[0]), float(b[1]), float(b[2]), float(b[3])),
+        robots=robots,
+        site=_site_features(scene),
+        created=now,
+    )

@@ -8,7 +8,7 @@ export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: install run test test-container lint format pytest bench bench-planner bench-geo bench-service bench-experiment openapi clean
+.PHONY: viewer-assets install run test test-container lint format pytest bench bench-planner bench-geo bench-service bench-experiment openapi clean
 
 install: $(VENV)/.installed
 
@@ -17,6 +17,16 @@ $(VENV)/.installed: pyproject.toml
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[dev]'
 	touch $@
+
+# the viewer's and /docs' front-end assets: Leaflet and swagger-ui-dist from the npm registry (package-lock.json),
+# copied with src/ into service/api/viewer/static/ (gitignored, served at /static); a no-op when up to date
+VIEWER := service/api/viewer
+install: viewer-assets
+viewer-assets: $(VIEWER)/static/.built
+$(VIEWER)/node_modules/.package-lock.json: $(VIEWER)/package-lock.json
+	cd $(VIEWER) && npm ci --ignore-scripts --no-audit --no-fund --loglevel=error
+$(VIEWER)/static/.built: $(VIEWER)/node_modules/.package-lock.json $(VIEWER)/build.mjs $(wildcard $(VIEWER)/src/*)
+	node $(VIEWER)/build.mjs
 
 run: install
 	$(VENV)/bin/ergosar serve --host $(HOST) --port $(PORT)

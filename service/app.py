@@ -9,6 +9,7 @@ from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
 from fastapi.routing import APIRoute
+from fastapi.staticfiles import StaticFiles
 
 from service.api import core, jobs, processes, rasters
 from service.artifacts import ArtifactStore
@@ -82,6 +83,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(rasters.router)
     app.include_router(processes.router)
     app.include_router(jobs.router)
+    app.include_router(jobs.viewer)
+    from service.api.viewer import STATIC_DIR, missing_assets
+
+    if missing_assets():
+        logger.warning("viewer / API-docs assets missing (%s): run 'make viewer-assets'", missing_assets())
+    app.mount("/static", StaticFiles(directory=STATIC_DIR, check_dir=False), name="static")
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_request_bytes, exempt=("/rasters",))
     install_openapi(app)
     return app

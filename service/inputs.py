@@ -68,6 +68,20 @@ class Sensor(_Model):
         return self
 
 
+class Vehicle(_Model):
+    """Mission settings for the exports (QGroundControl .plan / WPL, KML); every member optional.
+
+    Defaults: ``altitude_m`` 30 m above the start for integrator (aerial) robots, 0 for diff-drive (ground)
+    robots; ``cruise_speed_m_s`` the motion's ``max_speed``; ``firmware`` ``px4``; ``frame`` ``multirotor``
+    for integrator robots, ``rover`` for diff-drive robots.
+    """
+
+    altitude_m: float | None = Field(default=None, ge=0, le=10_000, description="metres above the start (home)")
+    cruise_speed_m_s: float | None = Field(default=None, gt=0, le=100, description="mission speed, m/s")
+    firmware: Literal["px4", "ardupilot"] | None = None
+    frame: Literal["multirotor", "rover"] | None = None
+
+
 class TeamEntry(_Model):
     """One type of robot: a unique name, how many, how it moves and what it senses."""
 
@@ -75,10 +89,11 @@ class TeamEntry(_Model):
     count: int = Field(ge=1, le=64)
     motion: Motion
     sensor: Sensor = Field(default_factory=Sensor)
+    vehicle: Vehicle | None = Field(default=None, description="mission settings for the exports")
 
     def to_problem_dict(self) -> dict[str, Any]:
-        """Return the entry as in the planning-problem file (``None`` members left out)."""
-        return self.model_dump(exclude_none=True)
+        """Return the entry as in the planning-problem file (``None`` members and ``vehicle`` left out)."""
+        return self.model_dump(exclude_none=True, exclude={"vehicle"})
 
 
 class ZoneGeometry(_Model):

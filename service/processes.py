@@ -288,7 +288,7 @@ def _run_plan_search(ctx: JobContext, inputs: PlanSearchInputs) -> dict[str, Any
     ctx.progress(0.96, "georeferencing the trajectories")
     out = geo.plan_to_geojson(scene, spec, result)
     width, height = scene.domain
-    return {
+    results = {
         "trajectories": to_jsonable(out["trajectories"]),
         "starts": to_jsonable(out["starts"]),
         "metrics": {
@@ -310,6 +310,20 @@ def _run_plan_search(ctx: JobContext, inputs: PlanSearchInputs) -> dict[str, Any
         "_message": f"{result.status}: ergodic metric {float(result.ergodic_metric):.4g}; "
         + _report_message(scene.report),
     }
+    ctx.progress(0.97, "writing the exports and the viewer's layers")
+    from service.outputs import write_plan_outputs
+
+    results["artifacts"] |= write_plan_outputs(
+        ctx.artifacts.job_dir(ctx.job.id, create=True),
+        scene,
+        spec,
+        result,
+        team=[t.model_dump(exclude_none=True) for t in inputs.team],
+        orthomosaic=_raster_path(ctx, inputs.orthomosaic),
+        results=results,
+        title=f"{inputs.method} plan, {sum(t.count for t in inputs.team)} robots, job {ctx.job.id[:8]}",
+    )
+    return results
 
 
 def _run_sleep(ctx: JobContext, inputs: SleepInputs) -> dict[str, Any]:

@@ -7,7 +7,7 @@ from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import HTMLResponse, JSONResponse
 
 from service.api.links import link
-from service.deps import ArtifactsDep, DispatcherDep, JobStoreDep, get_owner
+from service.deps import ArtifactsDep, DispatcherDep, JobStoreDep, SettingsDep, get_owner
 from service.models import ConformanceDeclaration, Health, LandingPage
 
 CONFORMANCE = [
@@ -23,21 +23,44 @@ public = APIRouter(tags=["core"])
 protected = APIRouter(tags=["core"], dependencies=[Depends(get_owner)])
 
 
+RECENT_VIEWS = 5
+"""Viewer links of the most recent successful plans on the landing page (services without API keys)."""
+
+
 @public.get("/", response_model=LandingPage, name="get_landing_page", summary="Landing page")
-def get_landing_page(request: Request) -> LandingPage:
-    """Return the landing page with links to the API's resources."""
+def get_landing_page(request: Request, store: JobStoreDep, settings: SettingsDep) -> LandingPage:
+    """Return the landing page with links to the API's resources and to the viewers of recent plans.
+
+    The recent plans are listed only when the service has no API keys (the page is public).
+    """
+    links = [
+        link(request, "/", "self"),
+        link(request, "/api", "service-desc", "application/vnd.oai.openapi+json;version=3.0"),
+        link(request, "/docs", "service-doc", "text/html"),
+        link(request, "/conformance", "http://www.opengis.net/def/rel/ogc/1.0/conformance"),
+        link(request, "/processes", "http://www.opengis.net/def/rel/ogc/1.0/processes"),
+        link(request, "/jobs", "http://www.opengis.net/def/rel/ogc/1.0/job-list"),
+        link(request, "/rasters", "data", title="upload a GeoTIFF orthomosaic"),
+    ]
+    if not settings.api_keys:
+        jobs, _ = store.list_jobs(
+            owner="", statuses=["successful"], process_ids=["plan-search"], limit=RECENT_VIEWS, offset=0
+        )
+        for job in jobs:
+            when = job.finished.isoformat(timespec="seconds") if job.finished else ""
+            links.append(
+                link(
+                    request,
+                    f"/jobs/{job.id}/view",
+                    "alternate",
+                    "text/html",
+                    title=f"map viewer: plan {job.id[:8]} {when}",
+                )
+            )
     return LandingPage(
         title="ergosar",
         description="Ergodic search planning for disaster response (OGC API - Processes)",
-        links=[
-            link(request, "/", "self"),
-            link(request, "/api", "service-desc", "application/vnd.oai.openapi+json;version=3.0"),
-            link(request, "/docs", "service-doc", "text/html"),
-            link(request, "/conformance", "http://www.opengis.net/def/rel/ogc/1.0/conformance"),
-            link(request, "/processes", "http://www.opengis.net/def/rel/ogc/1.0/processes"),
-            link(request, "/jobs", "http://www.opengis.net/def/rel/ogc/1.0/job-list"),
-            link(request, "/rasters", "data", title="upload a GeoTIFF orthomosaic"),
-        ],
+        links=links,
     )
 
 
@@ -90,5 +113,13 @@ def get_openapi(request: Request) -> JSONResponse:
 
 @protected.get("/docs", name="get_docs", summary="API documentation (HTML)", response_class=HTMLResponse)
 def get_docs() -> HTMLResponse:
-    """Return the Swagger UI page for the OpenAPI document."""
-    return get_swagger_ui_html(openapi_url="/api", title="ergosar API")
+    """Return the Swagger UI page for the OpenAPI document; its scripts and styles are served by this app."""
+    from service.api.viewer import FAVICON, SWAGGER_CSS, SWAGGER_JS
+
+    return get_swagger_ui_html(
+        openapi_url="/api",
+        title="ergosar API",
+        swagger_js_url=f"static/{SWAGGER_JS}",
+        swagger_css_url=f"static/{SWAGGER_CSS}",
+        swagger_favicon_url=f"static/{FAVICON}",
+    )

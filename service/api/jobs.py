@@ -4,12 +4,12 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Depends, Query, Request
-from fastapi.responses import FileResponse, JSONResponse
+from fastapi import APIRouter, Depends, Header, Query, Request
+from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
 
 from service.api.links import link, url
 from service.deps import ArtifactsDep, JobStoreDep, OwnerDep, get_owner
-from service.errors import RESULT_NOT_READY, ServiceError, invalid_field, no_such_job
+from service.errors import INVALID_INPUT, RESULT_NOT_READY, ServiceError, invalid_field, no_such_job
 from service.models import JobList, JobResults, Link, ProblemDetails, StatusInfo
 from service.processes import GEOTIFF, INFORMATION_MAP_FILE
 from service.store import FAILED, STATUSES, SUCCESSFUL, JobRecord
@@ -20,6 +20,7 @@ _PROBLEMS: dict[int | str, dict[str, Any]] = {
     404: {"model": ProblemDetails, "description": "no such job"},
 }
 RESULTS_REL = "http://www.opengis.net/def/rel/ogc/1.0/results"
+VIEW_REL = "alternate"
 
 
 def status_info(request: Request, job: JobRecord) -> StatusInfo:
@@ -27,6 +28,8 @@ def status_info(request: Request, job: JobRecord) -> StatusInfo:
     links = [link(request, f"/jobs/{job.id}", "self", title="status")]
     if job.status == SUCCESSFUL:
         links.append(link(request, f"/jobs/{job.id}/results", RESULTS_REL, title="results"))
+        if job.process_id == "plan-search":
+            links.append(link(request, f"/jobs/{job.id}/view", VIEW_REL, "text/html", title="map viewer"))
     return StatusInfo(
         jobID=job.id,
         processID=job.process_id,
@@ -109,22 +112,120 @@ def _not_ready(job: JobRecord) -> ServiceError:
     return ServiceError(404, RESULT_NOT_READY, "Result not ready", detail)
 
 
+_EXPORT_MEDIA = {
+    "application/geo+json": "geojson",
+    "application/vnd.qgroundcontrol.plan+json": "plan",
+    "application/vnd.google-earth.kml+xml": "kml",
+    "application/gpx+xml": "gpx",
+    "application/geopackage+sqlite3": "gpkg",
+}
+"""Accept media types that pick an export (the QGC WPL text and the zips need ``f``)."""
+_FORMAT_NAMES = ["json", "geojson", "plan", "wpl", "kml", "gpx", "gpkg"]
+
+
+def negotiate_format(f: str | None, accept: str | None) -> str | None:
+    """The export a results request asks for (``None``: the JSON document).
+
+    ``f`` wins; else the ``Accept`` media range with the highest ``q`` that names an export or JSON
+    (``application/json``, ``*/*`` and anything else keep the document). An unknown ``f`` is a 400 problem
+    listing the formats.
+    """
+    if f is not None:
+        name = f.strip().lower()
+        if name == "json":
+            return None
+        if name not in _FORMAT_NAMES:
+            err = ServiceError(
+                400,
+                INVALID_INPUT,
+                "Unknown format",
+                f"f={f!r} is not a results format; use one of {_FORMAT_NAMES} (json is the results document)",
+            )
+            err.problem.errors = [{"field": "f", "message": f"one of {_FORMAT_NAMES}"}]
+            raise err
+        return name
+    if not accept:
+        return None
+    ranges: list[tuple[float, int, str]] = []
+    for i, part in enumerate(accept.split(",")):
+        bits = [b.strip() for b in part.split(";")]
+        q = 1.0
+        for b in bits[1:]:
+            if b.startswith("q="):
+                try:
+                    q = float(b[2:])
+                except ValueError:
+                    q = 0.0
+        if bits[0] and q > 0:
+            ranges.append((-q, i, bits[0].lower()))
+    for _, _, media in sorted(ranges):
+        if media in _EXPORT_MEDIA:
+            return _EXPORT_MEDIA[media]
+        if media in ("application/json", "*/*", "application/*"):
+            return None
+    return None
+
+
+_RESULT_CONTENT: dict[str, Any] = {
+    "application/json": {"schema": {"$ref": "#/components/schemas/JobResults"}},
+    "application/geo+json": {"schema": {"type": "object", "description": "RFC 7946 FeatureCollection"}},
+    "application/vnd.qgroundcontrol.plan+json": {
+        "schema": {"type": "object", "description": "a QGroundControl .plan (one robot)"}
+    },
+    "text/plain": {"schema": {"type": "string", "description": "QGC WPL 110 waypoints (one robot)"}},
+    "application/zip": {"schema": {"type": "string", "format": "binary", "description": "one file per robot"}},
+    "application/vnd.google-earth.kml+xml": {"schema": {"type": "string", "description": "KML 2.2"}},
+    "application/gpx+xml": {"schema": {"type": "string", "description": "GPX 1.1"}},
+    "application/geopackage+sqlite3": {"schema": {"type": "string", "format": "binary"}},
+}
+
+
 @router.get(
     "/{job_id}/results",
     response_model=JobResults,
     name="get_job_results",
-    summary="Job results",
-    responses=_PROBLEMS,
+    summary="Job results (JSON document or an export format)",
+    responses={
+        **_PROBLEMS,
+        200: {
+            "description": "the results document, or the export asked for with f / Accept",
+            "content": _RESULT_CONTENT,
+        },
+        400: {"model": ProblemDetails, "description": "unknown format f"},
+    },
 )
-def get_job_results(job_id: str, request: Request, store: JobStoreDep, owner: OwnerDep) -> dict[str, Any]:
-    """Return the results document (404 ``result-not-ready`` until the job is successful)."""
+def get_job_results(
+    job_id: str,
+    request: Request,
+    store: JobStoreDep,
+    artifacts: ArtifactsDep,
+    owner: OwnerDep,
+    f: Annotated[
+        str | None,
+        Query(
+            description="json (default: the results document), geojson, plan (QGroundControl, a zip when "
+            "several robots), wpl (QGC WPL 110, a zip when several), kml, gpx, gpkg",
+            json_schema_extra={"enum": _FORMAT_NAMES},
+        ),
+    ] = None,
+    accept: Annotated[str | None, Header(include_in_schema=False)] = None,
+) -> Any:
+    """Return the results document (404 ``result-not-ready`` until the job is successful), or an export.
+
+    Exports: ``f=geojson|plan|wpl|kml|gpx|gpkg``, or an ``Accept`` of ``application/geo+json``,
+    ``application/vnd.qgroundcontrol.plan+json``, ``application/vnd.google-earth.kml+xml``,
+    ``application/gpx+xml`` or ``application/geopackage+sqlite3``.
+    """
+    fmt = negotiate_format(f, accept)
     job = _job(store, job_id, owner, with_results=True)
     if job.status != SUCCESSFUL or job.results is None:
         raise _not_ready(job)
     results = dict(job.results)
-    artifacts = results.pop("artifacts", {}) or {}
+    arts = results.pop("artifacts", {}) or {}
+    if fmt is not None:
+        return _export_file(job, arts, artifacts, fmt)
     links = [link(request, f"/jobs/{job.id}/results", "self")]
-    if "information_map" in artifacts:
+    if "information_map" in arts:
         links.append(
             Link(
                 href=url(request, f"/jobs/{job.id}/results/information-map"),
@@ -137,8 +238,39 @@ def get_job_results(job_id: str, request: Request, store: JobStoreDep, owner: Ow
             "href": url(request, f"/jobs/{job.id}/results/information-map"),
             "type": GEOTIFF,
         }
+    for name, fname in (arts.get("exports") or {}).items():
+        from geo.export import FORMATS, media_type_of
+
+        spec = FORMATS.get(name)
+        links.append(
+            Link(
+                href=url(request, f"/jobs/{job.id}/results?f={name}"),
+                rel="alternate",
+                type=media_type_of(fname),
+                title=spec.title if spec else name,
+            )
+        )
+    if "view" in arts:
+        links.append(link(request, f"/jobs/{job.id}/view", VIEW_REL, "text/html", title="map viewer"))
     results["links"] = [lk.model_dump(exclude_none=True) for lk in links]
     return results
+
+
+def _export_file(job: JobRecord, arts: dict[str, Any], artifacts: Any, fmt: str) -> FileResponse:
+    from geo.export import media_type_of
+
+    fname = (arts.get("exports") or {}).get(fmt)
+    path = artifacts.job_file(job.id, fname) if isinstance(fname, str) else None
+    if path is None or not isinstance(fname, str) or not path.is_file():
+        raise ServiceError(
+            404,
+            RESULT_NOT_READY,
+            "Result not ready",
+            f"job {job.id} has no {fmt} export ({job.process_id} jobs, and jobs made before exports existed, "
+            "have none)",
+        )
+    stem = f"ergosar-{job.id[:8]}-"
+    return FileResponse(path, media_type=media_type_of(fname), filename=stem + fname)
 
 
 @router.get(
@@ -160,3 +292,84 @@ def get_information_map(job_id: str, store: JobStoreDep, artifacts: ArtifactsDep
     if not path.is_file():
         raise ServiceError(404, RESULT_NOT_READY, "Result not ready", "this job has no information map")
     return FileResponse(path, media_type=GEOTIFF, filename=f"information-map-{job.id[:8]}.tif")
+
+
+# -- the viewer -------------------------------------------------------------------------------------------
+
+viewer = APIRouter(prefix="/jobs", tags=["viewer"])
+"""The viewer's HTML shell: public (it holds no data; its script fetches ``view/data`` with the key)."""
+
+
+@viewer.get(
+    "/{job_id}/view",
+    name="get_job_view",
+    summary="Map viewer of a plan (HTML)",
+    response_class=HTMLResponse,
+    responses={200: {"content": {"text/html": {"schema": {"type": "string"}}}, "description": "the viewer page"}},
+)
+def get_job_view(job_id: str) -> HTMLResponse:
+    """Return the viewer page; it loads ``/jobs/{job_id}/view/data`` and the previews (relative links)."""
+    from service.api.viewer import viewer_html
+
+    return HTMLResponse(viewer_html(static="../../static", data="view/data"))
+
+
+@router.get(
+    "/{job_id}/view/data",
+    name="get_job_view_data",
+    summary="The viewer's data (layers, curves, metrics, downloads)",
+    responses={
+        **_PROBLEMS,
+        200: {"content": {"application/json": {"schema": {"type": "object"}}}, "description": "view data"},
+    },
+    response_class=FileResponse,
+)
+def get_job_view_data(job_id: str, store: JobStoreDep, artifacts: ArtifactsDep, owner: OwnerDep) -> FileResponse:
+    """Return what the viewer draws: WGS84 layers, preview bounds, POS(t) curves, metrics, export links.
+
+    Links in it are relative to ``/jobs/{job_id}/view``.
+    """
+    return _view_file(job_id, store, artifacts, owner, "view", "application/json")
+
+
+_PNG: dict[int | str, dict[str, Any]] = {
+    200: {"content": {"image/png": {"schema": {"type": "string", "format": "binary"}}}, "description": "PNG"}
+}
+
+
+@router.get(
+    "/{job_id}/view/orthomosaic.png",
+    name="get_job_view_orthomosaic",
+    summary="The orthomosaic preview (PNG, Web Mercator)",
+    response_class=FileResponse,
+    responses={**_PROBLEMS, **_PNG},
+)
+def get_job_view_orthomosaic(job_id: str, store: JobStoreDep, artifacts: ArtifactsDep, owner: OwnerDep) -> FileResponse:
+    """Return the downsampled orthomosaic warped to Web Mercator (bounds in the view data)."""
+    return _view_file(job_id, store, artifacts, owner, "orthomosaic", "image/png")
+
+
+@router.get(
+    "/{job_id}/view/information-map.png",
+    name="get_job_view_information_map",
+    summary="The information map as a heat PNG (Web Mercator)",
+    response_class=FileResponse,
+    responses={**_PROBLEMS, **_PNG},
+)
+def get_job_view_information_map(
+    job_id: str, store: JobStoreDep, artifacts: ArtifactsDep, owner: OwnerDep
+) -> FileResponse:
+    """Return the translucent heat image of the information map (bounds in the view data)."""
+    return _view_file(job_id, store, artifacts, owner, "information_map", "image/png")
+
+
+def _view_file(job_id: str, store: Any, artifacts: Any, owner: str, what: str, media: str) -> FileResponse:
+    job = _job(store, job_id, owner, with_results=True)
+    if job.status != SUCCESSFUL or job.results is None:
+        raise _not_ready(job)
+    arts = job.results.get("artifacts") or {}
+    name = arts.get("view") if what == "view" else (arts.get("previews") or {}).get(what)
+    path = artifacts.job_file(job.id, name) if isinstance(name, str) else None
+    if path is None or not path.is_file():
+        raise ServiceError(404, RESULT_NOT_READY, "Result not ready", f"job {job.id} has nothing to view ({what})")
+    return FileResponse(path, media_type=media)

@@ -43,7 +43,7 @@
       viewer.error = detail;
       return;
     }
-    render(await resp.json(), url);
+    render(await resp.json(), window.location.href); // links in the data are relative to the page
   }
 
   function askKey() {
@@ -359,7 +359,10 @@
       const tr = table.insertRow();
       tr.insertCell().textContent = m.label;
       let v = m.value;
-      if (typeof v === "number") v = Math.abs(v) >= 1000 || Math.abs(v) < 0.01 ? v.toPrecision(4) : v.toFixed(3);
+      if (typeof v === "number") {
+        const a = Math.abs(v);
+        v = a !== 0 && (a >= 1e5 || a < 1e-3) ? v.toExponential(3) : a >= 1000 ? v.toFixed(0) : v.toFixed(3);
+      }
       tr.insertCell().textContent = v === null || v === undefined ? "n/a" : v + (m.unit ? " " + m.unit : "");
     });
   }

@@ -1,0 +1,387 @@
+"""A real plan-search job through the API: every export format read back by its independent reader within
+0.5 m of the GeoJSON, the viewer and ``/docs`` in headless Chromium with zero requests to other hosts.
+
+Chromium is Debian's (``/usr/bin/chromium``, installed by :func:`chromium` when missing), driven by the
+Python ``playwright`` package; its own browser download is never used.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import shutil
+import subprocess
+import xml.etree.ElementTree as ET
+import zipfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+from urllib.parse import urlparse
+
+import gpxpy
+import httpx
+import numpy as np
+import pyogrio
+import pytest
+import shapely
+from pymavlink import mavwp
+from pyproj import Geod, Transformer
+from service_testkit import ORTHOPHOTO, REPO, Server, base_env, upload, wait_status
+
+pytestmark = pytest.mark.e2e
+TOL_M = 0.5
+GEOD = Geod(ellps="WGS84")
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+LOCAL_HOSTS = {"127.0.0.1", "localhost", "::1", "[::1]"}
+
+
+def dist_m(a: Any, b: Any) -> np.ndarray:
+    a, b = np.asarray(a, dtype=float).reshape(-1, 2), np.asarray(b, dtype=float).reshape(-1, 2)
+    return np.asarray(GEOD.inv(a[:, 0], a[:, 1], b[:, 0], b[:, 1])[2])
+
+
+def _inputs(raster: dict[str, Any]) -> dict[str, Any]:
+    zones = json.loads((REPO / "examples" / "webodm" / "start_zones.geojson").read_text())
+    return {
+        "orthomosaic": {"href": f"/rasters/{raster['id']}", "type": "image/tiff; application=geotiff"},
+        "damage": _damage(raster["bounds_wgs84"]),
+        "start_zones": zones,
+        "team": [
+            {
+                "name": "uav",
+                "count": 2,
+                "motion": {"model": "integrator", "max_speed": 2.0},
+                "sensor": {"model": "gaussian", "sigma": 4.0},
+                "vehicle": {"altitude_m": 35},
+            },
+            {"name": "ugv", "count": 1, "motion": {"model": "diff_drive", "max_speed": 1.0, "max_curvature": 0.5}},
+        ],
+        "horizon_s": 60,
+        "dt_s": 1.0,
+        "method": "multi_optimized",
+        "seed": 1,
+        "options": {
+            "planning_grid": 32,
+            "nodata_fill_value": 255,
+            "nodata_fill_tolerance": 5,
+            "n_coefficients": 6,
+            "max_iterations": 30,
+            "screen_iterations": 10,
+            "screen_budget": 8,
+            "refine_top": 1,
+            "levels": 1,
+        },
+    }
+
+
+def _damage(b: list[float]) -> dict[str, Any]:
+    w, s, e, n = b
+
+    def box(fx0: float, fy0: float, fx1: float, fy1: float) -> list[Any]:
+        x0, x1, y0, y1 = w + (e - w) * fx0, w + (e - w) * fx1, s + (n - s) * fy0, s + (n - s) * fy1
+        return [[[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]]]
+
+    feats = [
+        ("destroyed", box(0.55, 0.55, 0.7, 0.7)),
+        ("major-damage", box(0.3, 0.6, 0.4, 0.75)),
+        ("minor-damage", box(0.45, 0.3, 0.55, 0.4)),
+    ]
+    return {
+        "type": "FeatureCollection",
+        "features": [
+            {"type": "Feature", "properties": {"damage": d}, "geometry": {"type": "Polygon", "coordinates": c}}
+            for d, c in feats
+        ],
+    }
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
+    wd = tmp_path_factory.mktemp("viewer")
+    srv = Server(base_env({"ERGOSAR_DATA_DIR": str(wd / "data"), "ERGOSAR_WORKERS": "1"}), wd).start()
+    yield srv
+    srv.stop()
+
+
+@pytest.fixture(scope="module")
+def job(server: Server) -> dict[str, Any]:
+    if not ORTHOPHOTO.is_file():
+        pytest.skip(f"{ORTHOPHOTO} is not there")
+    with server.client() as c:
+        raster = upload(c, ORTHOPHOTO)
+        r = c.post(
+            "/processes/plan-search/execution",
+            json={"inputs": _inputs(raster)},
+            headers={"Prefer": "respond-async"},
+        )
+        assert r.status_code == 201, r.text
+        status = wait_status(c, r.json()["jobID"], {"successful", "failed"}, timeout=240)
+        assert status["status"] == "successful", status
+        results = c.get(f"/jobs/{status['jobID']}/results").json()
+    # the reference: the results document's GeoJSON trajectories, by export name robot-<index>-<type>
+    lines = {
+        f"robot-{f['properties']['robot_index']}-{f['properties']['robot_type']}": f
+        for f in results["trajectories"]["features"]
+    }
+    return {"id": status["jobID"], "status": status, "results": results, "lines": lines}
+
+
+@pytest.fixture
+def client(server: Server) -> Iterator[httpx.Client]:
+    with server.client() as c:
+        yield c
+
+
+def _get(client: httpx.Client, job: dict[str, Any], f: str | None = None, accept: str | None = None) -> httpx.Response:
+    r = client.get(
+        f"/jobs/{job['id']}/results", params={"f": f} if f else None, headers={"Accept": accept} if accept else None
+    )
+    assert r.status_code == 200, r.text
+    return r
+
+
+# -- exports --------------------------------------------------------------------------------------------------
+
+
+def test_links_to_the_viewer_and_the_exports(client: httpx.Client, job: dict[str, Any]) -> None:
+    status = client.get(f"/jobs/{job['id']}").json()
+    views = [lk for lk in status["links"] if lk["href"].endswith(f"/jobs/{job['id']}/view")]
+    assert views and views[0]["type"] == "text/html"
+    landing = client.get("/").json()
+    assert any(lk["href"].endswith(f"/jobs/{job['id']}/view") for lk in landing["links"])
+    alt = {lk["href"].rsplit("f=", 1)[-1] for lk in job["results"]["links"] if "?f=" in lk["href"]}
+    assert alt == {"geojson", "plan", "wpl", "kml", "gpx", "gpkg"}
+    r = client.get(f"/jobs/{job['id']}/results", headers={"Accept": "text/html,*/*;q=0.8"})
+    assert r.headers["content-type"].startswith("application/json") and "trajectories" in r.json()
+
+
+def test_unknown_format_is_a_400_listing_the_formats(client: httpx.Client, job: dict[str, Any]) -> None:
+    r = client.get(f"/jobs/{job['id']}/results", params={"f": "shapefile"})
+    assert r.status_code == 400 and r.headers["content-type"].startswith("application/problem+json")
+    body = r.json()
+    assert body["errors"][0]["field"] == "f"
+    for name in ("geojson", "plan", "wpl", "kml", "gpx", "gpkg"):
+        assert name in body["detail"]
+
+
+def test_geojson_by_f_and_by_accept(client: httpx.Client, job: dict[str, Any]) -> None:
+    a = _get(client, job, "geojson")
+    b = _get(client, job, accept="application/geo+json")
+    assert a.headers["content-type"] == b.headers["content-type"] == "application/geo+json"
+    doc = a.json()
+    assert doc == b.json() and doc["type"] == "FeatureCollection" and "crs" not in doc
+    layers: dict[str, int] = {}
+    for f in doc["features"]:
+        layers[f["properties"]["layer"]] = layers.get(f["properties"]["layer"], 0) + 1
+    assert layers == {"start_zones": 5, "trajectories": 3, "starts": 3}
+    for f in doc["features"]:
+        if f["properties"]["layer"] == "trajectories":
+            assert (
+                dist_m(
+                    f["geometry"]["coordinates"], job["lines"][f["properties"]["name"]]["geometry"]["coordinates"]
+                ).max()
+                < TOL_M
+            )
+
+
+def test_qgc_plan_zip(client: httpx.Client, job: dict[str, Any]) -> None:
+    r = _get(client, job, "plan")
+    assert r.headers["content-type"] == "application/zip"
+    assert "plan-qgc.zip" in r.headers["content-disposition"]
+    with zipfile.ZipFile(io.BytesIO(r.content)) as zf:
+        docs = {n: json.loads(zf.read(n)) for n in zf.namelist()}
+    assert sorted(docs) == ["robot-0-uav.plan", "robot-1-uav.plan", "robot-2-ugv.plan"]
+    for name, doc in docs.items():
+        coords = job["lines"][name.removesuffix(".plan")]["geometry"]["coordinates"]
+        m = doc["mission"]
+        assert doc["fileType"] == "Plan" and m["firmwareType"] == 12
+        assert m["vehicleType"] == (2 if "uav" in name else 10)
+        wps = [it for it in m["items"] if it["command"] == 16]
+        assert {it["params"][6] for it in wps} == ({35.0} if "uav" in name else {0.0})
+        if "uav" in name:
+            assert m["items"][0]["command"] == 22 and m["items"][-1]["command"] == 21
+        ll = [[it["params"][5], it["params"][4]] for it in wps]
+        assert dist_m(ll[0], coords[0])[0] < TOL_M and dist_m(ll[-1], coords[-1])[0] < TOL_M
+        # each waypoint is a planned sample: within 0.5 m of the nearest GeoJSON vertex
+        assert max(dist_m(np.repeat([p], len(coords), axis=0), coords).min() for p in ll) < TOL_M
+
+
+def test_wpl_zip_read_by_pymavlink(client: httpx.Client, job: dict[str, Any], tmp_path: Path) -> None:
+    r = _get(client, job, "wpl")
+    with zipfile.ZipFile(io.BytesIO(r.content)) as zf:
+        zf.extractall(tmp_path)
+        names = zf.namelist()
+    assert len(names) == 3
+    for n in names:
+        loader = mavwp.MAVWPLoader()
+        count = loader.load(str(tmp_path / n))
+        coords = job["lines"][n.removesuffix(".waypoints")]["geometry"]["coordinates"]
+        home = loader.wp(0)
+        assert count >= 3 and dist_m([home.y, home.x], coords[0])[0] < TOL_M
+        last_wp = [loader.wp(i) for i in range(count) if loader.wp(i).command == 16][-1]
+        assert dist_m([last_wp.y, last_wp.x], coords[-1])[0] < TOL_M
+
+
+def test_kml_by_accept(client: httpx.Client, job: dict[str, Any]) -> None:
+    r = _get(client, job, accept="application/vnd.google-earth.kml+xml")
+    assert r.headers["content-type"].startswith("application/vnd.google-earth.kml+xml")
+    ns = {"k": "http://www.opengis.net/kml/2.2"}
+    root = ET.fromstring(r.content)
+    paths = root.findall(".//k:Placemark[k:LineString]", ns)
+    assert len(paths) == 3
+    for pm in paths:
+        name = pm.findtext("k:name", namespaces=ns).removesuffix(" path")
+        pts = [list(map(float, c.split(",")))[:2] for c in pm.findtext(".//k:coordinates", namespaces=ns).split()]
+        assert dist_m(pts, job["lines"][name]["geometry"]["coordinates"]).max() < TOL_M
+
+
+def test_gpx_read_by_gpxpy(client: httpx.Client, job: dict[str, Any]) -> None:
+    g = gpxpy.parse(_get(client, job, "gpx").text)
+    assert len(g.tracks) == 3
+    for trk in g.tracks:
+        pts = trk.segments[0].points
+        line = job["lines"][trk.name]
+        assert dist_m([[p.longitude, p.latitude] for p in pts], line["geometry"]["coordinates"]).max() < TOL_M
+        assert (pts[-1].time - pts[0].time).total_seconds() == pytest.approx(line["properties"]["t_s"][-1])
+
+
+def test_gpkg_read_by_pyogrio(client: httpx.Client, job: dict[str, Any], tmp_path: Path) -> None:
+    r = _get(client, job, "gpkg")
+    assert r.headers["content-type"] == "application/geopackage+sqlite3"
+    path = tmp_path / "plan.gpkg"
+    path.write_bytes(r.content)
+    names = {n for n, _ in pyogrio.list_layers(path)}
+    assert names == {"trajectories", "starts", "start_zones", "no_go_zones", "damage", "information_map_footprint"}
+    assert pyogrio.read_info(path, layer="damage")["features"] == 3
+    meta, _, geom, fields = pyogrio.raw.read(path, layer="trajectories")
+    assert meta["crs"] == "EPSG:32615"
+    tf = Transformer.from_crs("EPSG:32615", "EPSG:4326", always_xy=True)
+    for name, wkb in zip(fields[list(meta["fields"]).index("name")], geom, strict=True):
+        xy = np.asarray(shapely.from_wkb(wkb).coords)
+        ll = np.column_stack(tf.transform(xy[:, 0], xy[:, 1]))
+        assert dist_m(ll, job["lines"][name]["geometry"]["coordinates"]).max() < TOL_M
+
+
+# -- the browser ----------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="session")
+def chromium() -> Path:
+    """Debian's Chromium, installed with apt-get when it is missing (CI machines start without it)."""
+    if not CHROMIUM.exists():
+        if os.geteuid() != 0 or shutil.which("apt-get") is None:
+            pytest.fail("/usr/bin/chromium is missing: apt-get install -y chromium")
+        env = {**os.environ, "DEBIAN_FRONTEND": "noninteractive"}
+        subprocess.run(["apt-get", "update", "-q"], check=True, env=env, capture_output=True, timeout=600)
+        subprocess.run(
+            ["apt-get", "install", "-y", "-q", "chromium"], check=True, env=env, capture_output=True, timeout=900
+        )
+    return CHROMIUM
+
+
+@pytest.fixture
+def browser_page(chromium: Path, tmp_path: Path) -> Iterator[tuple[Any, dict[str, list[str]]]]:
+    from playwright.sync_api import sync_playwright
+
+    seen: dict[str, list[str]] = {"foreign": [], "console": [], "failed": [], "requests": []}
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=str(chromium), args=CHROMIUM_ARGS, headless=True)
+        context = browser.new_context(viewport={"width": 1280, "height": 800})
+
+        def route(r: Any) -> None:
+            host = urlparse(r.request.url).hostname or ""
+            seen["requests"].append(r.request.url)
+            if r.request.url.startswith(("data:", "blob:")) or host in LOCAL_HOSTS:
+                r.continue_()
+            else:
+                seen["foreign"].append(r.request.url)
+                r.abort()
+
+        context.route("**/*", route)
+        page = context.new_page()
+        page.on("console", lambda m: seen["console"].append(f"{m.type}: {m.text}") if m.type == "error" else None)
+        page.on("pageerror", lambda e: seen["console"].append(f"pageerror: {e}"))
+        page.on("requestfailed", lambda r: seen["failed"].append(r.url))
+        page.on("response", lambda r: seen["failed"].append(f"{r.status} {r.url}") if r.status >= 400 else None)
+        yield page, seen
+        context.close()
+        browser.close()
+
+
+def test_viewer_in_headless_chromium(
+    server: Server, job: dict[str, Any], browser_page: tuple[Any, dict[str, list[str]]], tmp_path: Path
+) -> None:
+    page, seen = browser_page
+    page.goto(f"{server.url}/jobs/{job['id']}/view")
+    page.wait_for_function("window.ergosarViewer && (window.ergosarViewer.ready || window.ergosarViewer.error)")
+    assert page.evaluate("window.ergosarViewer.error") is None, seen
+    counts = page.evaluate("window.ergosarViewer.counts")
+    assert counts == {
+        "information_map_footprint": 1,
+        "damage": 3,
+        "start_zones": 5,
+        "no_go_zones": 0,
+        "trajectories": 3,
+        "starts": 3,
+    }
+    # what is drawn: SVG paths with the layer's class
+    for cls, n in (("ergosar-trajectory", 3), ("ergosar-start", 3), ("ergosar-robot", 3), ("ergosar-damage", 3)):
+        assert page.locator(f"path.{cls}").count() == n, cls
+    assert page.locator("path.ergosar-start-zone").count() == 5
+    assert page.locator(".ergosar-arrow").count() >= 3  # direction arrows
+    assert page.locator("img.ergosar-ortho").count() == 1 and page.locator("img.ergosar-heat").count() == 1
+    page.wait_for_function(
+        "[...document.querySelectorAll('img.ergosar-ortho, img.ergosar-heat')].every(i => i.complete)"
+    )
+    assert page.evaluate("document.querySelector('img.ergosar-ortho').naturalWidth") > 100
+    assert page.evaluate("document.querySelector('img.ergosar-heat').naturalWidth") > 10
+    assert page.locator("#chart polyline.ergosar-curve").count() >= 1
+    assert page.locator("#metrics tr").count() >= 4
+    assert sorted(page.eval_on_selector_all("#downloads a", "as => as.map(a => a.dataset.format)")) == sorted(
+        ["geojson", "plan", "wpl", "kml", "gpx", "gpkg"]
+    )
+    # the slider moves every robot's marker
+    before = page.evaluate("window.ergosarViewer.markers.map(m => m.getLatLng())")
+    page.locator("#slider").fill(str(int(page.evaluate("window.ergosarViewer.tMax") // 2)))
+    after = page.evaluate("window.ergosarViewer.markers.map(m => m.getLatLng())")
+    moved = [dist_m([a["lng"], a["lat"]], [b["lng"], b["lat"]])[0] for a, b in zip(before, after, strict=True)]
+    assert all(d > 1.0 for d in moved), moved
+    assert page.locator("#t-label").inner_text().startswith("t = 30")
+    # the marker sits on the GeoJSON path at that time
+    name = page.evaluate("window.ergosarViewer.markers[0].getTooltip().getContent()")
+    line = job["lines"][name]
+    i = line["properties"]["t_s"].index(30.0)
+    assert dist_m([after[0]["lng"], after[0]["lat"]], line["geometry"]["coordinates"][i])[0] < TOL_M
+    shot = tmp_path / "viewer.png"
+    page.screenshot(path=str(shot), full_page=True)
+    print(f"viewer screenshot: {shot}")
+    assert shot.stat().st_size > 10_000
+    assert seen["foreign"] == [], seen["foreign"]
+    assert seen["console"] == [], seen["console"]
+    assert seen["failed"] == [], seen["failed"]
+    assert all(urlparse(u).hostname in LOCAL_HOSTS for u in seen["requests"] if u.startswith("http"))
+
+
+def test_docs_render_offline(server: Server, browser_page: tuple[Any, dict[str, list[str]]], tmp_path: Path) -> None:
+    page, seen = browser_page
+    page.goto(f"{server.url}/docs")
+    page.wait_for_selector(".opblock-summary", timeout=30_000)
+    ops = page.locator(".opblock-summary-path").all_inner_texts()
+    assert "/jobs/{job_id}/results" in [o.replace("\u200b", "") for o in ops]
+    shot = tmp_path / "docs.png"
+    page.screenshot(path=str(shot))
+    print(f"docs screenshot: {shot}")
+    assert seen["foreign"] == [], seen["foreign"]
+    assert seen["console"] == [], seen["console"]
+    assert any("/static/vendor/swagger-ui/swagger-ui-bundle.js" in u for u in seen["requests"])

@@ -8,7 +8,7 @@ north]``.
 
 - :func:`orthomosaic_preview`: a decimated colour PNG (at most ``max_side`` pixels on the long side),
   transparent where there is no imagery;
-- :func:`information_preview`: the information map as a heat PNG (matplotlib's ``inferno``), opacity
+- :func:`information_preview`: the information map as a heat PNG (the ``inferno`` colour map), opacity
   rising with the value, transparent where the map is 0.
 """
 
@@ -30,6 +30,22 @@ from geo import io
 from geo.georef import Georeference
 
 WEB_MERCATOR = "EPSG:3857"
+
+_INFERNO = np.array(
+    [
+        [0, 0, 4],
+        [40, 11, 84],
+        [101, 21, 110],
+        [159, 42, 99],
+        [212, 72, 66],
+        [245, 125, 21],
+        [250, 193, 39],
+        [252, 255, 164],
+    ],
+    dtype=np.float64,
+)
+"""Eight stops of matplotlib's ``inferno`` (RGB 0-255), interpolated linearly (no plotting library needed)."""
+_INFERNO_AT = np.linspace(0.0, 1.0, len(_INFERNO))
 
 
 @dataclass(frozen=True)
@@ -132,11 +148,10 @@ def information_preview(
 ) -> Preview:
     """The information map (planner grid, row 0 south) as a translucent heat PNG in Web Mercator.
 
-    Colour: matplotlib's ``inferno`` of the value over the map's maximum; opacity ``max_alpha`` times
+    Colour: the ``inferno`` colour map (:data:`_INFERNO`) of the value over the map's maximum; opacity
+    ``max_alpha`` times
     the square root of that ratio (low values faint, not invisible); 0 where the map is 0.
     """
-    from matplotlib import colormaps
-
     raster = georef.grid_to_raster(np.asarray(grid, dtype=np.float64)).astype(np.float32)
     raster[raster <= 0] = np.nan
     warped, bounds = _warp(
@@ -145,6 +160,8 @@ def information_preview(
     v = warped[0]
     top = float(np.nanmax(v)) if np.isfinite(v).any() else 1.0
     ratio = np.nan_to_num(v / (top or 1.0), nan=0.0)
-    rgba = (colormaps["inferno"](ratio) * 255).astype(np.uint8)
+    rgba = np.zeros((*ratio.shape, 4), dtype=np.uint8)
+    for c in range(3):
+        rgba[..., c] = np.interp(ratio, _INFERNO_AT, _INFERNO[:, c]).astype(np.uint8)
     rgba[..., 3] = np.where(np.isfinite(v), np.sqrt(ratio) * max_alpha * 255, 0).astype(np.uint8)
     return Preview(_png(rgba), bounds, (rgba.shape[1], rgba.shape[0]))

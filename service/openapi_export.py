@@ -19,9 +19,26 @@ def openapi_document() -> dict[str, Any]:
     return app.openapi()
 
 
+def _ordered(node: Any, key: str = "") -> Any:
+    """Keys sorted, except that a ``content`` map lists ``application/json`` first.
+
+    Generated clients (openapi-python-client) type a response by the first media type they can parse;
+    ``get_job_results`` also answers ``application/geo+json``, which sorts before ``application/json``.
+    """
+    if isinstance(node, dict):
+        keys = sorted(node)
+        if key == "content" and "application/json" in node:
+            keys.remove("application/json")
+            keys.insert(0, "application/json")
+        return {k: _ordered(node[k], k) for k in keys}
+    if isinstance(node, list):
+        return [_ordered(v) for v in node]
+    return node
+
+
 def render(doc: dict[str, Any]) -> str:
     """Return the document as the committed text (indented, keys in a stable order, newline at the end)."""
-    return json.dumps(doc, indent=2, sort_keys=True, ensure_ascii=False) + "\n"
+    return json.dumps(_ordered(doc), indent=2, ensure_ascii=False) + "\n"
 
 
 def main(argv: Sequence[str] | None = None) -> int:

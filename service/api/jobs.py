@@ -166,17 +166,17 @@ def negotiate_format(f: str | None, accept: str | None) -> str | None:
     return None
 
 
+_BINARY = {"schema": {"type": "string", "format": "binary"}}
 _RESULT_CONTENT: dict[str, Any] = {
     "application/json": {"schema": {"$ref": "#/components/schemas/JobResults"}},
-    "application/geo+json": {"schema": {"type": "object", "description": "RFC 7946 FeatureCollection"}},
-    "application/vnd.qgroundcontrol.plan+json": {
-        "schema": {"type": "object", "description": "a QGroundControl .plan (one robot)"}
-    },
-    "text/plain": {"schema": {"type": "string", "description": "QGC WPL 110 waypoints (one robot)"}},
-    "application/zip": {"schema": {"type": "string", "format": "binary", "description": "one file per robot"}},
-    "application/vnd.google-earth.kml+xml": {"schema": {"type": "string", "description": "KML 2.2"}},
-    "application/gpx+xml": {"schema": {"type": "string", "description": "GPX 1.1"}},
-    "application/geopackage+sqlite3": {"schema": {"type": "string", "format": "binary"}},
+    # the exports are files to save (binary to generated clients), whatever their own syntax
+    "application/geo+json": _BINARY,
+    "application/vnd.qgroundcontrol.plan+json": _BINARY,
+    "text/plain": _BINARY,
+    "application/zip": _BINARY,
+    "application/vnd.google-earth.kml+xml": _BINARY,
+    "application/gpx+xml": _BINARY,
+    "application/geopackage+sqlite3": _BINARY,
 }
 
 

@@ -21,6 +21,7 @@ OPERATION_IDS = {
     "upload_raster", "get_raster", "delete_raster",
     "list_processes", "get_process", "execute_process",
     "list_jobs", "get_job", "dismiss_job", "get_job_results", "get_information_map",
+    "get_job_view", "get_job_view_data", "get_job_view_orthomosaic", "get_job_view_information_map",
 }  # fmt: skip
 
 

@@ -511,6 +511,8 @@ def write_geopackage(path: str | os.PathLike[str], layers: dict[str, dict[str, A
             geometry_type=layer["geometry_type"],
             crs=layer["crs"],
             append=i > 0,
+            # GeoPackage 1.2: read without warnings by the GDAL of older QGIS releases (Debian's 3.22)
+            dataset_options={"VERSION": "1.2"} if i == 0 else None,
         )
     return out
 

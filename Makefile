@@ -31,13 +31,13 @@ test-container: install
 	ERGOSAR_TEST_CONTAINER=1 $(PY) -m pytest -m container tests/service/test_container.py
 
 lint: install
-	$(VENV)/bin/ruff check planner geo service tests benchmarks
-	$(VENV)/bin/ruff format --check planner geo service tests benchmarks
+	$(VENV)/bin/ruff check planner geo service ergosar tests benchmarks
+	$(VENV)/bin/ruff format --check planner geo service ergosar tests benchmarks
 	$(VENV)/bin/mypy
 
 format: install
-	$(VENV)/bin/ruff format planner geo service tests benchmarks
-	$(VENV)/bin/ruff check --fix planner geo service tests benchmarks
+	$(VENV)/bin/ruff format planner geo service ergosar tests benchmarks
+	$(VENV)/bin/ruff check --fix planner geo service ergosar tests benchmarks
 
 # the whole set within ~15 minutes on 2 cores: the planner benchmark in its quick form
 bench: install

@@ -17,10 +17,10 @@ from rich.console import Console
 
 
 def main(argv: list[str] | None = None) -> int:
-    from service.cli_experiment import show_table
-    from service.experiment import ExperimentSettings, run_experiment
-    from service.experiment.real import available
-    from service.experiment.tables import targets
+    from ergosar.cli.experiment import show_table
+    from ergosar.experiments import ExperimentSettings, run_experiment
+    from ergosar.experiments.real import available
+    from ergosar.experiments.tables import targets
 
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", type=Path, default=Path("bench-results/experiment"))

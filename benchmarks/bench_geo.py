@@ -155,7 +155,7 @@ def worker(args: argparse.Namespace) -> int:
     t_import = time.perf_counter()
     import geo  # noqa: F401  (imports are timed apart: "process s" includes them)
     import planner  # noqa: F401
-    from service.cli import main
+    from ergosar.cli import main
 
     t0 = time.perf_counter()
     code = main(

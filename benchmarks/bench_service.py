@@ -103,7 +103,7 @@ class Server:
 
     def _spawn(self, args: list[str], env: dict[str, str]) -> subprocess.Popen[bytes]:
         return subprocess.Popen(
-            [sys.executable, "-m", "service.cli_server", *args],
+            [sys.executable, "-m", "ergosar", *args],
             env=env, cwd=REPO, stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True,
         )  # fmt: skip
 

@@ -61,12 +61,7 @@ def write_section(name: str, markdown: str, *, command: str, doc: Path | None = 
     path = doc or DOC
     text = path.read_text(encoding="utf-8") if path.is_file() else HEADER
     today = _dt.date.today().isoformat()
-    body = (
-        f"<!-- BEGIN {name} -->\n"
-        f"_`{command}`, {today}, {machine()}_\n\n"
-        f"{markdown.strip()}\n"
-        f"<!-- END {name} -->"
-    )
+    body = f"<!-- BEGIN {name} -->\n_`{command}`, {today}, {machine()}_\n\n{markdown.strip()}\n<!-- END {name} -->"
     pattern = re.compile(rf"<!-- BEGIN {re.escape(name)} -->.*?<!-- END {re.escape(name)} -->", re.S)
     if pattern.search(text):
         text = pattern.sub(lambda _m: body, text)

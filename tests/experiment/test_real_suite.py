@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from service.experiment import ExperimentSettings, run_experiment
-from service.experiment.real import SITES, available, real_maps
+from ergosar.experiments import ExperimentSettings, run_experiment
+from ergosar.experiments.real import SITES, available, real_maps
 
 from .test_tiny_suite import TINY
 

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from service.experiment import ExperimentSettings
-from service.experiment.suites import _in_polygon, exhaustive_tasks, single_random_start, synthetic_tasks
+from ergosar.experiments import ExperimentSettings
+from ergosar.experiments.suites import _in_polygon, exhaustive_tasks, single_random_start, synthetic_tasks
 
 
 def test_task_counts_and_seeds() -> None:

@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner import ProblemSpec, build_problem
-from planner.synthetic import (
+from ergosar.experiments.synthetic import (
     HETEROGENEOUS_TEAM,
     HOMOGENEOUS_TEAM,
     SyntheticConfig,
@@ -14,6 +13,7 @@ from planner.synthetic import (
     draw_suite,
     synthetic_problem,
 )
+from planner import ProblemSpec, build_problem
 
 
 def test_deterministic_by_seed() -> None:

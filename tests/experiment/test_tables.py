@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from service.experiment.settings import PAPER_IMPROVEMENTS
-from service.experiment.tables import (
+from ergosar.experiments.settings import PAPER_IMPROVEMENTS
+from ergosar.experiments.tables import (
     exhaustive_gap,
     format_markdown,
     improvement_table,

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from service.experiment import ExperimentSettings, run_experiment
-from service.experiment.tables import RUN_COLUMNS
+from ergosar.experiments import ExperimentSettings, run_experiment
+from ergosar.experiments.tables import RUN_COLUMNS
 
 REQUIRED = (
     "suite",
@@ -76,7 +76,7 @@ def test_tiny_synthetic_suite_end_to_end(tmp_path: Path) -> None:
     assert "improvement" in (tmp_path / "table.md").read_text()
     assert json.loads((tmp_path / "settings.json").read_text())["runs"] == 1
     # the tables can be recomputed from the CSV alone
-    from service.cli import main
+    from ergosar.cli import main
 
     (tmp_path / "summary.csv").unlink()
     assert main(["experiment", "--retabulate", "--no-figures", "--out", str(tmp_path)]) == 0
@@ -84,7 +84,7 @@ def test_tiny_synthetic_suite_end_to_end(tmp_path: Path) -> None:
 
 
 def test_cli_parallel_two_workers(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    from service.cli import main
+    from ergosar.cli import main
 
     code = main(
         [
@@ -117,6 +117,6 @@ def test_cli_parallel_two_workers(tmp_path: Path, capsys: pytest.CaptureFixture[
 
 
 def test_cli_rejects_bad_arguments(tmp_path: Path) -> None:
-    from service.cli import main
+    from ergosar.cli import main
 
     assert main(["experiment", "--runs", "0", "--out", str(tmp_path)]) == 2

@@ -9,7 +9,7 @@ import pytest
 import rasterio
 import yaml
 
-from service.cli import main
+from ergosar.cli import main
 
 from .conftest import EXAMPLES, FIXTURES, REAL, requires_shared
 

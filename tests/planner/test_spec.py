@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
+from ergosar.cli import main
 from planner import InfeasibleTeamError, ProblemSpec, build_problem, format_validation_error
 from planner.errors import InvalidProblemError
 from planner.geometry import triangle_areas, triangulate
-from service.cli import main
 
 from .conftest import small_problem
 
@@ -123,15 +123,12 @@ def test_cli_plan_refuses_a_bad_file(tmp_path: Path, capsys: pytest.CaptureFixtu
     doc = small_problem()
     doc["team"][0]["motion"]["max_speed"] = "fast"
     bad.write_text(json.dumps(doc))
-    with pytest.raises(SystemExit) as ei:
-        main(["plan", str(bad)])
-    assert ei.value.code == 2
+    assert main(["plan", str(bad)]) == 2
     err = capsys.readouterr().err
     assert "team.0.motion.integrator.max_speed" in err
     notjson = tmp_path / "x.json"
     notjson.write_text("{oops")
-    with pytest.raises(SystemExit):
-        main(["plan", str(notjson)])
+    assert main(["plan", str(notjson)]) == 2
     assert "not valid JSON" in capsys.readouterr().err
 
 

@@ -114,7 +114,7 @@ class Server:
         self.proc: Proc | None = None
 
     def start(self, timeout: float = 60) -> Server:
-        args = [sys.executable, "-m", "service.cli_server", "serve", "--port", str(self.port), "--log-level", "info"]
+        args = [sys.executable, "-m", "ergosar", "serve", "--port", str(self.port), "--log-level", "info"]
         self.proc = Proc(args, self.env, self.workdir / f"server-{self.port}.log")
 
         def _up() -> bool:
@@ -149,7 +149,7 @@ class Worker:
         args = [
             sys.executable,
             "-m",
-            "service.cli_server",
+            "ergosar",
             "worker",
             "--concurrency",
             "1",

@@ -1,4 +1,8 @@
-"""``ergosar plan``: run the planner on a planning-problem JSON file."""
+"""``ergosar plan``: run the planner on a planning-problem JSON file (domain units, no geography).
+
+Exit codes: 0 the plan satisfies every bound, 1 it does not (``success`` false: the message says which
+bound), 2 a bad problem file or argument.
+"""
 
 from __future__ import annotations
 
@@ -6,12 +10,17 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from pydantic import ValidationError
 
+from ergosar.cli.options import Subparsers, fail, planner_progress, show_progress
 
-def register(sub: Any) -> None:
+if TYPE_CHECKING:
+    from planner import ProblemSpec
+
+
+def register(sub: Subparsers) -> None:
     """Add the ``plan`` sub-command."""
     p = sub.add_parser("plan", help="plan start locations and trajectories for a planning-problem file")
     p.add_argument("problem", type=Path, help="planning-problem JSON file (see README)")
@@ -23,63 +32,51 @@ def register(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
-def load_problem(path: Path) -> Any:
-    """Read and validate a planning-problem file; raises ``SystemExit(2)`` with a message naming the field."""
+class BadProblemFileError(Exception):
+    """A problem file that cannot be read or validated; the message names the file and the field."""
+
+
+def load_problem(path: Path) -> ProblemSpec:
+    """Read and validate a planning-problem file.
+
+    Raises
+    ------
+    BadProblemFileError
+        The file is missing, not JSON, or not a valid problem (the message names the field).
+    """
     from planner import ProblemSpec, format_validation_error
 
     try:
         raw = json.loads(path.read_text())
     except FileNotFoundError:
-        print(f"ergosar plan: {path}: no such file", file=sys.stderr)
-        raise SystemExit(2) from None
+        raise BadProblemFileError(f"{path}: no such file") from None
     except json.JSONDecodeError as exc:
-        print(
-            f"ergosar plan: {path}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})",
-            file=sys.stderr,
-        )
-        raise SystemExit(2) from None
+        raise BadProblemFileError(
+            f"{path}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})"
+        ) from None
     try:
         return ProblemSpec.model_validate(raw)
     except ValidationError as exc:
-        print(f"ergosar plan: {path}: invalid problem: {format_validation_error(exc)}", file=sys.stderr)
-        raise SystemExit(2) from None
+        raise BadProblemFileError(f"{path}: invalid problem: {format_validation_error(exc)}") from None
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run ``ergosar plan``; returns 0 on success, 1 when planning failed, 2 on a bad problem file."""
+    """Run ``ergosar plan``; returns 0 on success, 1 when the plan misses a bound, 2 on a bad problem file."""
     from planner import METHODS, PlannerError, evaluate_plan, plan
 
-    spec = load_problem(args.problem)
-    if args.method is not None and args.method not in METHODS:
-        print(f"ergosar plan: --method must be one of {', '.join(METHODS)}", file=sys.stderr)
-        return 2
-    if args.method == "fixed" and spec.starts is None:
-        print("ergosar plan: method 'fixed' needs 'starts' in the problem file", file=sys.stderr)
-        return 2
-    show = sys.stderr.isatty() and not args.no_progress
     try:
-        if show:
-            from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
-            with Progress(
-                TextColumn("{task.description}"),
-                BarColumn(),
-                TextColumn("{task.percentage:>3.0f}%"),
-                TimeElapsedColumn(),
-                transient=True,
-            ) as bar:
-                task = bar.add_task("planning", total=1.0)
-
-                def cb(pr: Any) -> None:
-                    metric = "" if pr.metric is None else f" E={pr.metric:.3e}"
-                    bar.update(task, completed=pr.fraction, description=f"{pr.stage}{metric}")
-
-                result = plan(spec, method=args.method, seed=args.seed, callback=cb)
-        else:
-            result = plan(spec, method=args.method, seed=args.seed)
+        spec = load_problem(args.problem)
+    except BadProblemFileError as exc:
+        return fail("plan", str(exc))
+    if args.method is not None and args.method not in METHODS:
+        return fail("plan", f"--method must be one of {', '.join(METHODS)}")
+    if args.method == "fixed" and spec.starts is None:
+        return fail("plan", "method 'fixed' needs 'starts' in the problem file")
+    try:
+        with planner_progress(show_progress(args.no_progress)) as callback:
+            result = plan(spec, method=args.method, seed=args.seed, callback=callback)
     except PlannerError as exc:
-        print(f"ergosar plan: {exc}", file=sys.stderr)
-        return 2
+        return fail("plan", str(exc))
     doc = result.to_dict()
     if args.evaluate:
         doc["evaluation"] = evaluate_plan(spec, result).to_dict()

@@ -11,7 +11,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from service.experiment.settings import METHODS, ExperimentSettings
+from ergosar.experiments.settings import METHODS, ExperimentSettings
 
 TEAMS: tuple[str, ...] = ("homogeneous", "heterogeneous")
 SUITES: tuple[str, ...] = ("synthetic", "real")
@@ -135,8 +135,7 @@ def protocol_tasks(
     -----
     With ``settings.own_single_random``, ``single_random`` of a one-type team is planned as method
     ``fixed`` at the start drawn by :func:`single_random_start` (uniform over all start places, regions
-    included). Planner commits 33ba066 to 87efba6 drew only among candidate points whenever the team had
-    any, which made the baseline depend on how many isolated points a map has.
+    included), independent of how the planner draws its own.
     """
     tasks = []
     for (mi, (name, doc)), run, method in itertools.product(enumerate(maps), range(runs), methods):
@@ -153,8 +152,8 @@ def protocol_tasks(
 def synthetic_maps(
     team: str, n_maps: int, settings: ExperimentSettings, *, candidates_only: bool = False
 ) -> list[tuple[str, dict[str, Any]]]:
-    """The synthetic suite's problems (see :mod:`planner.synthetic`), as ``(name, problem dict)``."""
-    from planner.synthetic import HETEROGENEOUS_TEAM, HOMOGENEOUS_TEAM, draw_map, synthetic_problem
+    """The synthetic suite's problems (see :mod:`ergosar.experiments.synthetic`), as ``(name, problem dict)``."""
+    from ergosar.experiments.synthetic import HETEROGENEOUS_TEAM, HOMOGENEOUS_TEAM, draw_map, synthetic_problem
 
     members = HOMOGENEOUS_TEAM if team == "homogeneous" else HETEROGENEOUS_TEAM
     out = []

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from service.experiment.settings import METHODS
+from ergosar.experiments.settings import METHODS
 
 LABELS = {
     "single_random": "single random",

@@ -34,25 +34,33 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from service.experiment.settings import ExperimentSettings
-from service.experiment.suites import Task, protocol_tasks
-
-ROOT = Path(__file__).resolve().parents[2]
-"""The repository root (``experiments/real`` lives there)."""
+from ergosar.experiments.settings import ExperimentSettings
+from ergosar.experiments.suites import Task, protocol_tasks
 
 SITES: tuple[str, ...] = ("lahaina", "atlanta", "alexandria", "webodm")
-ZONES_DIR = ROOT / "experiments" / "real"
+
+CHECKOUT = Path(__file__).resolve().parents[2]
+"""The source checkout this package runs from (``experiments/real`` lives there)."""
 
 
-def data_dir() -> Path:
-    """``../shared/data/real`` next to the repository (the checkout's parent)."""
-    return ROOT.parent / "shared" / "data" / "real"
+def zones_dir(settings: ExperimentSettings | None = None) -> Path:
+    """The folder of ``<site>_zones.geojson``: ``settings.real_zones_dir``, else the checkout's ``experiments/real``."""
+    if settings is not None and settings.real_zones_dir:
+        return Path(settings.real_zones_dir)
+    return CHECKOUT / "experiments" / "real"
 
 
-def available() -> bool:
+def data_dir(settings: ExperimentSettings | None = None) -> Path:
+    """The real data sets: ``settings.real_data_dir``, else ``../shared/data/real`` beside the checkout."""
+    if settings is not None and settings.real_data_dir:
+        return Path(settings.real_data_dir)
+    return CHECKOUT.parent / "shared" / "data" / "real"
+
+
+def available(settings: ExperimentSettings | None = None) -> bool:
     """Whether the real data and the start zones are present."""
-    d = data_dir()
-    return d.is_dir() and all((ZONES_DIR / f"{s}_zones.geojson").is_file() for s in SITES)
+    zones = zones_dir(settings)
+    return data_dir(settings).is_dir() and all((zones / f"{s}_zones.geojson").is_file() for s in SITES)
 
 
 def _centroid_distance_labels(
@@ -79,19 +87,19 @@ def _centroid_distance_labels(
     return out
 
 
-def lahaina_canvas(cache: Path | None = None, pixel_m: float = 5.0, margin_m: float = 100.0) -> Path:
-    """A canvas GeoTIFF (one band, all 255) over the Lahaina labels' bounds plus a margin, UTM 4N."""
+def lahaina_canvas(labels: Path, out_dir: Path, pixel_m: float = 5.0, margin_m: float = 100.0) -> Path:
+    """Write a canvas GeoTIFF (one band, all 255) over the labels' bounds plus a margin (UTM 4N) into ``out_dir``.
+
+    It takes milliseconds, so it is written anew for every suite build (into a temporary directory) rather
+    than cached between runs.
+    """
     import numpy as np
     import pyproj
     import rasterio
-    from rasterio.transform import from_origin
+    from affine import Affine
 
-    cache = cache or Path(tempfile.gettempdir()) / "ergosar-experiment"
-    cache.mkdir(parents=True, exist_ok=True)
-    path = cache / f"lahaina_canvas_{pixel_m:g}m.tif"
-    if path.is_file():
-        return path
-    doc = json.loads((data_dir() / "lahaina" / "damage_labels.geojson").read_text())
+    path = out_dir / f"lahaina_canvas_{pixel_m:g}m.tif"
+    doc = json.loads(labels.read_text())
     t = pyproj.Transformer.from_crs("OGC:CRS84", "EPSG:32604", always_xy=True)
     xs: list[float] = []
     ys: list[float] = []
@@ -110,9 +118,8 @@ def lahaina_canvas(cache: Path | None = None, pixel_m: float = 5.0, margin_m: fl
     x0, x1 = min(xs) - margin_m, max(xs) + margin_m
     y0, y1 = min(ys) - margin_m, max(ys) + margin_m
     w, h = math.ceil((x1 - x0) / pixel_m), math.ceil((y1 - y0) / pixel_m)
-    tmp = path.with_suffix(".tmp.tif")
     with rasterio.open(
-        tmp,
+        path,
         "w",
         driver="GTiff",
         width=w,
@@ -120,19 +127,21 @@ def lahaina_canvas(cache: Path | None = None, pixel_m: float = 5.0, margin_m: fl
         count=1,
         dtype="uint8",
         crs="EPSG:32604",
-        transform=from_origin(x0, y1, pixel_m, pixel_m),
+        transform=Affine(pixel_m, 0.0, x0, 0.0, -pixel_m, y1),  # north-up: pixel -> CRS
     ) as ds:
         ds.write(np.full((1, h, w), 255, dtype=np.uint8))
-    tmp.replace(path)
     return path
 
 
-def site_inputs(site: str) -> tuple[Path, dict[str, Any] | None, dict[str, Any]]:
-    """``(orthomosaic path, damage document or None, extra SceneOptions fields)`` of a site."""
-    d = data_dir()
+def site_inputs(site: str, data: Path, work_dir: Path) -> tuple[Path, dict[str, Any] | None, dict[str, Any]]:
+    """``(orthomosaic path, damage document or None, extra SceneOptions fields)`` of a site.
+
+    ``data`` is the folder of the real data sets; files made for a site (the Lahaina canvas) go to ``work_dir``.
+    """
+    d = data
     if site == "lahaina":
         return (
-            lahaina_canvas(),
+            lahaina_canvas(d / "lahaina" / "damage_labels.geojson", work_dir),
             json.loads((d / "lahaina" / "damage_labels.geojson").read_text()),
             {"smoothing_m": 15.0},
         )
@@ -184,8 +193,8 @@ def real_team(team: str, long_side_m: float) -> list[dict[str, Any]]:
     ]
 
 
-def _zones(site: str, team: str) -> dict[str, Any]:
-    doc: dict[str, Any] = json.loads((ZONES_DIR / f"{site}_zones.geojson").read_text())
+def _zones(site: str, team: str, folder: Path) -> dict[str, Any]:
+    doc: dict[str, Any] = json.loads((folder / f"{site}_zones.geojson").read_text())
     if team == "homogeneous":
         for f in doc["features"]:
             f["properties"] = {k: v for k, v in f["properties"].items() if k != "robot_types"}
@@ -196,12 +205,9 @@ def rescale_problem(doc: Mapping[str, Any], length: float) -> dict[str, Any]:
     """The same problem with every length divided by ``length`` (metres -> site units; times unchanged).
 
     The ergodic metric of a plan is invariant under this change once multiplied by the domain's area (see
-    :mod:`service.experiment.tables`), and so are coverage and time to detect. The real suite plans in
-    site units (the long side is 1): before planner commit 49da6c8 the L-BFGS stopping tolerances were
-    absolute (``gtol=1e-12``, ``ftol=1e-13``), so in metres, where the metric of a 500 m - 2.7 km site is
-    1e-7 - 1e-9, the optimiser stopped after a fraction of its iterations (measured: 143 of 450 iterations,
-    a metric 170 times too high on Alexandria). Since 49da6c8 the planner optimises ``E * W * H`` and
-    both ways agree; site units are kept so the results do not depend on that.
+    :mod:`ergosar.experiments.tables`), and so are coverage and time to detect. The real suite plans in
+    site units (the long side is 1) so that its results do not depend on how the optimiser's stopping
+    tolerances scale with the length unit (the planner optimises ``E * W * H``, which makes both agree).
     """
     out: dict[str, Any] = json.loads(json.dumps(doc))
     k = 1.0 / length
@@ -228,10 +234,12 @@ def real_maps(team: str, n_maps: int, settings: ExperimentSettings) -> list[tupl
 
     out = []
     for site in SITES[:n_maps]:
-        ortho, damage, extra = site_inputs(site)
-        opts = geo.SceneOptions(grid=settings.real_grid, **extra)
-        names = ["uav"] if team == "homogeneous" else ["uav", "ugv"]
-        scene = geo.build_scene(ortho, damage=damage, start_zones=_zones(site, team), team_names=names, options=opts)
+        with tempfile.TemporaryDirectory(prefix="ergosar-site-") as work:
+            ortho, damage, extra = site_inputs(site, data_dir(settings), Path(work))
+            opts = geo.SceneOptions(grid=settings.real_grid, **extra)
+            names = ["uav"] if team == "homogeneous" else ["uav", "ugv"]
+            zones = _zones(site, team, zones_dir(settings))
+            scene = geo.build_scene(ortho, damage=damage, start_zones=zones, team_names=names, options=opts)
         el = max(scene.domain)
         spec = geo.scene_to_problem(
             scene,

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from service.experiment.settings import BASELINE, METHODS, PAPER_IMPROVEMENTS
+from ergosar.experiments.settings import BASELINE, METHODS, PAPER_IMPROVEMENTS
 
 RUN_COLUMNS: tuple[str, ...] = (
     "suite",
@@ -149,7 +149,7 @@ def improvement_table(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]
     -------
     list of dict
         One dict per group with the keys of :data:`SUMMARY_COLUMNS`; groups ordered by suite, team,
-        planner, then method in :data:`~service.experiment.settings.METHODS` order.
+        planner, then method in :data:`~ergosar.experiments.settings.METHODS` order.
     """
     groups: dict[tuple[str, str, str], dict[str, dict[tuple[int, int], Mapping[str, Any]]]] = {}
     copies: list[dict[str, Any]] = [dict(r) for r in rows]

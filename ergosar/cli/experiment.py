@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
-import sys
 from pathlib import Path
 from typing import Any
 
+from ergosar.cli.options import Subparsers, fail, show_progress
 
-def register(sub: Any) -> None:
+
+def register(sub: Subparsers) -> None:
     """Add the ``experiment`` sub-command."""
     p = sub.add_parser(
         "experiment",
@@ -35,6 +37,10 @@ def register(sub: Any) -> None:
     p.add_argument("--out", type=Path, default=Path("experiment-results"), help="output directory")
     p.add_argument("--horizon", type=int, default=None, help="samples per robot (default 300)")
     p.add_argument("--iterations", type=int, default=None, help="L-BFGS iterations at the finest level (150)")
+    p.add_argument(
+        "--data-dir", type=Path, default=None, help="the real data sets (default ../shared/data/real of the checkout)"
+    )
+    p.add_argument("--zones-dir", type=Path, default=None, help="<site>_zones.geojson files (default experiments/real)")
     p.add_argument("--no-exhaustive", action="store_true", help="skip the exhaustive-enumeration gap")
     p.add_argument("--no-figures", action="store_true", help="do not write PNG figures")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -58,31 +64,34 @@ def run(args: argparse.Namespace) -> int:
 
     from rich.console import Console
 
-    from service.experiment import ExperimentSettings, run_experiment
-    from service.experiment.real import available
-    from service.experiment.suites import SUITES, TEAMS
-    from service.experiment.tables import targets
+    from ergosar.experiments import ExperimentSettings, run_experiment
+    from ergosar.experiments.real import available, data_dir, zones_dir
+    from ergosar.experiments.suites import SUITES, TEAMS
+    from ergosar.experiments.tables import targets
 
     suites = _pick(args.suite, SUITES)
     teams = _pick(args.team, TEAMS)
     if args.maps is not None and args.maps < 1 or args.runs < 1 or args.jobs < 1:
-        print("ergosar experiment: --maps, --runs and --jobs must be at least 1", file=sys.stderr)
-        return 2
+        return fail("experiment", "--maps, --runs and --jobs must be at least 1")
+    if not args.no_figures and importlib.util.find_spec("matplotlib") is None:
+        return fail("experiment", "figures need matplotlib: pip install 'ergosar[plot]', or pass --no-figures")
     if args.retabulate:
-        from service.experiment.runner import retabulate
+        from ergosar.experiments.runner import retabulate
 
         if not (args.out / "runs.csv").is_file():
-            print(f"ergosar experiment: {args.out / 'runs.csv'}: no such file", file=sys.stderr)
-            return 2
+            return fail("experiment", f"{args.out / 'runs.csv'}: no such file")
         res = retabulate(args.out, figures=not args.no_figures)
     else:
-        if "real" in suites and not available():
-            print(
-                "ergosar experiment: the real-world suite needs ../shared/data/real and experiments/real/*.geojson",
-                file=sys.stderr,
+        settings = ExperimentSettings(
+            real_data_dir=str(args.data_dir) if args.data_dir else None,
+            real_zones_dir=str(args.zones_dir) if args.zones_dir else None,
+        )
+        if "real" in suites and not available(settings):
+            return fail(
+                "experiment",
+                f"the real-world suite needs the data sets in {data_dir(settings)} and <site>_zones.geojson in "
+                f"{zones_dir(settings)} (--data-dir, --zones-dir)",
             )
-            return 2
-        settings = ExperimentSettings()
         if args.horizon is not None:
             settings = replace(settings, horizon_steps=args.horizon)
         if args.iterations is not None:
@@ -97,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
             jobs=args.jobs,
             exhaustive=not args.no_exhaustive,
             figures=not args.no_figures,
-            progress=not args.no_progress and sys.stderr.isatty(),
+            progress=show_progress(args.no_progress),
         )
     show_table(res["table"], res["gap"], Console())
     for t in targets(res["table"]):
@@ -114,7 +123,7 @@ def show_table(table: Any, gap: Any, console: Any) -> None:
     """Print the improvement table (and the exhaustive gap): rich tables on a terminal, else Markdown."""
     from rich.table import Table
 
-    from service.experiment.tables import format_markdown, table_lines
+    from ergosar.experiments.tables import format_markdown, table_lines
 
     if not console.is_terminal:
         print(format_markdown(table, gap), end="")

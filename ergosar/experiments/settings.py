@@ -67,16 +67,19 @@ class ExperimentSettings:
         Planning cells on the long side of a real-world map (default 96).
     real_site_units : bool
         Plan real-world maps in site units (lengths divided by the site's long side; default True), see
-        :func:`service.experiment.real.rescale_problem`.
+        :func:`ergosar.experiments.real.rescale_problem`.
     own_single_random : bool
         For one-type teams, draw the ``single_random`` start here (uniform over every start place) and plan
         it as method ``fixed`` (default False: the planner's own ``single_random``, which draws from the
-        same distribution since planner commit 87efba6); see :func:`service.experiment.suites.protocol_tasks`.
+        same distribution); see :func:`ergosar.experiments.suites.protocol_tasks`.
     exhaustive_maps : int
         Homogeneous synthetic maps on which ``multi_optimized`` is compared with an exhaustive
         enumeration of start multisets (candidate points only; default 10, 0 to skip).
     seed : int
         Suite seed of the synthetic maps (default 0).
+    real_data_dir, real_zones_dir : str or None
+        The real data sets and the folder of ``<site>_zones.geojson`` (default None: ``../shared/data/real``
+        beside the checkout and its ``experiments/real``), see :mod:`ergosar.experiments.real`.
     """
 
     horizon_steps: int = 300
@@ -88,6 +91,8 @@ class ExperimentSettings:
     own_single_random: bool = False
     exhaustive_maps: int = 10
     seed: int = 0
+    real_data_dir: str | None = None
+    real_zones_dir: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready settings (written to ``settings.json`` next to the results)."""

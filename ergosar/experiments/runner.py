@@ -17,8 +17,8 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from pathlib import Path
 from typing import Any
 
-from service.experiment.settings import DEFAULT_MAPS, ExperimentSettings
-from service.experiment.suites import Task, exhaustive_tasks, synthetic_tasks
+from ergosar.experiments.settings import DEFAULT_MAPS, ExperimentSettings
+from ergosar.experiments.suites import Task, exhaustive_tasks, synthetic_tasks
 
 BLAS_VARS: tuple[str, ...] = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
@@ -222,7 +222,7 @@ def build_tasks(
             if suite == "synthetic":
                 protocol += synthetic_tasks(team, n, runs, settings)
             else:
-                from service.experiment.real import real_tasks
+                from ergosar.experiments.real import real_tasks
 
                 protocol += real_tasks(team, n, runs, settings)
     extra: list[Task] = []
@@ -253,7 +253,7 @@ def run_experiment(
         ``rows`` (protocol rows), ``exhaustive`` (rows), ``table`` (improvement rows), ``gap`` (exhaustive
         gap rows), ``wall_s`` and ``paths`` (written files).
     """
-    from service.experiment import tables
+    from ergosar.experiments import tables
 
     settings = settings or ExperimentSettings()
     out.mkdir(parents=True, exist_ok=True)
@@ -295,7 +295,7 @@ def run_experiment(
     (out / "table.md").write_text(md)
     written.append(out / "table.md")
     if figures:
-        from service.experiment import figures as fig
+        from ergosar.experiments import figures as fig
 
         written += fig.write_figures(out, prot_rows, paths_doc, table)
     return {"rows": prot_rows, "exhaustive": ex_rows, "table": table, "gap": gap, "wall_s": wall, "paths": written}
@@ -306,7 +306,7 @@ def retabulate(out: Path, *, figures: bool = True) -> dict[str, Any]:
 
     Returns the same keys as :func:`run_experiment` (``wall_s`` from ``settings.json`` when present).
     """
-    from service.experiment import tables
+    from ergosar.experiments import tables
 
     rows = tables.read_runs(out / "runs.csv")
     ex_path = out / "exhaustive.csv"
@@ -322,7 +322,7 @@ def retabulate(out: Path, *, figures: bool = True) -> dict[str, Any]:
     written.append(out / "table.md")
     paths_path = out / "paths.json"
     if figures and paths_path.is_file():
-        from service.experiment import figures as fig
+        from ergosar.experiments import figures as fig
 
         written += fig.write_figures(out, rows, json.loads(paths_path.read_text()), table)
     return {"rows": rows, "exhaustive": ex_rows, "table": table, "gap": gap, "wall_s": wall, "paths": written}

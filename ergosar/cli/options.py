@@ -1,0 +1,70 @@
+"""What several commands share: the sub-parser type, error output, progress bars and site options."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import TYPE_CHECKING, TypeAlias
+
+if TYPE_CHECKING:
+    from planner import PlanProgress
+
+Subparsers: TypeAlias = "argparse._SubParsersAction[argparse.ArgumentParser]"
+"""What ``register(subparsers)`` of a command module receives."""
+
+
+def fail(command: str, message: str, code: int = 2) -> int:
+    """Print ``ergosar COMMAND: message`` on standard error and return ``code`` (2: bad input)."""
+    print(f"ergosar {command}: {message}", file=sys.stderr)
+    return code
+
+
+def show_progress(no_progress: bool = False) -> bool:
+    """True when a progress bar should be drawn: standard error is a terminal and it was not turned off."""
+    return sys.stderr.isatty() and not no_progress
+
+
+@contextmanager
+def planner_progress(enabled: bool, label: str = "planning") -> Iterator[Callable[[PlanProgress], None] | None]:
+    """A rich progress bar fed by the planner's callback (``None`` when ``enabled`` is False: quiet in pipes)."""
+    if not enabled:
+        yield None
+        return
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TextColumn("{task.percentage:>3.0f}%"),
+        TimeElapsedColumn(),
+        transient=True,
+    ) as bar:
+        task = bar.add_task(label, total=1.0)
+
+        def callback(p: PlanProgress) -> None:
+            metric = "" if p.metric is None else f" ({p.metric:.3e})"
+            bar.update(task, completed=p.fraction, description=f"{label}: {p.stage}{metric}")
+
+        yield callback
+
+
+def add_site_options(p: argparse.ArgumentParser) -> None:
+    """The options of ``prepare`` and ``plan-site``: site files, map options and problem overrides."""
+    p.add_argument("--orthomosaic", type=Path, required=True, help="orthomosaic GeoTIFF (projected or lon/lat)")
+    p.add_argument("--damage", type=Path, default=None, help="damage polygons: CRASAR JSON, GeoJSON or xBD JSON")
+    p.add_argument("--start-zones", type=Path, default=None, help="start zones GeoJSON (robot_types, name)")
+    p.add_argument("--out", type=Path, required=True, help="output directory (created)")
+    p.add_argument("--grid", type=int, default=None, help="planning cells on the long side (default 256)")
+    p.add_argument("--label-property", default=None, help="GeoJSON property holding the damage label")
+    p.add_argument("--smoothing-m", type=float, default=None, help="Gaussian smoothing of the damage, metres")
+    p.add_argument("--fill-value", type=float, default=None, help="colour value meaning 'no imagery' (e.g. 255)")
+    p.add_argument("--fill-tolerance", type=float, default=None, help="tolerance of --fill-value")
+    p.add_argument("--method", default=None, help="start-location method (default multi_optimized)")
+    p.add_argument("--horizon-steps", type=int, default=None, help="samples per robot (default 600)")
+    p.add_argument("--dt", type=float, default=None, help="seconds between samples (default 1)")
+    p.add_argument("--seed", type=int, default=None, help="random seed (default 0)")
+    p.add_argument("--max-iterations", type=int, default=None, help="solver iterations (finest level)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar even on a terminal")

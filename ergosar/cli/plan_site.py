@@ -1,0 +1,94 @@
+"""``ergosar plan-site``: prepare (see :mod:`ergosar.cli.prepare`), plan and georeference the trajectories.
+
+Writes what ``prepare`` writes, then ``DIR/plan.json``, ``DIR/trajectories.geojson``, ``DIR/starts.geojson``
+and, unless ``--export none``, ``DIR/qgc/robot-<i>-<type>.plan``, ``DIR/plan.kml``, ``DIR/plan.gpx`` and
+``DIR/plan.gpkg``.
+
+Exit codes: 0 done, 1 the planner did not succeed, 2 bad input (the message says what to fix).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from ergosar.cli.options import Subparsers, add_site_options, fail, planner_progress, show_progress
+from ergosar.cli.prepare import prepare_site
+
+if TYPE_CHECKING:
+    from geo import Scene
+    from planner import PlanResult, ProblemSpec
+
+
+def register(sub: Subparsers) -> None:
+    """Add the ``plan-site`` sub-command."""
+    q = sub.add_parser("plan-site", help="prepare, plan and georeference the trajectories (GeoJSON)")
+    add_site_options(q)
+    q.add_argument("--team", type=Path, required=True, help="team file, JSON or YAML")
+    q.add_argument(
+        "--export",
+        default="qgc,kml,gpx,gpkg",
+        help="extra formats besides GeoJSON, comma-separated: qgc (one .plan per vehicle), kml, gpx, gpkg; "
+        "'none' for GeoJSON only",
+    )
+    q.add_argument("--altitude-m", type=float, default=30.0, help="flight altitude of aerial robots (QGC / KML)")
+    q.set_defaults(func=run)
+
+
+def _exports(
+    out: Path, wanted: set[str], scene: Scene, spec: ProblemSpec, result: PlanResult, altitude_m: float
+) -> None:
+    from geo import export
+    from geo.io import write_geopackage, write_json_file, write_text_file
+
+    if "qgc" in wanted:
+        (out / "qgc").mkdir(exist_ok=True)
+        for name, doc in export.qgc_plans(scene, spec, result, altitude_m=altitude_m).items():
+            write_json_file(out / "qgc" / name, doc, indent=1)
+            write_text_file(out / "qgc" / (name.removesuffix(".plan") + ".waypoints"), export.qgc_wpl(doc))
+    if "kml" in wanted:
+        write_text_file(out / "plan.kml", export.to_kml(scene, spec, result))
+    if "gpx" in wanted:
+        write_text_file(out / "plan.gpx", export.to_gpx(scene, spec, result))
+    if "gpkg" in wanted:
+        write_geopackage(out / "plan.gpkg", export.geopackage_layers(scene, spec, result))
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``ergosar plan-site``; 0 on success, 1 when the planner did not succeed, 2 on bad input."""
+    import geo
+    from geo.io import write_json_file
+    from planner import PlannerError, plan_spec
+
+    res = prepare_site("plan-site", args)
+    if isinstance(res, int):
+        return res
+    scene, spec = res
+    try:
+        with planner_progress(show_progress(args.no_progress)) as callback:
+            result = plan_spec(spec, callback=callback)
+    except PlannerError as exc:
+        return fail("plan-site", str(exc))
+    out: Path = args.out
+    (out / "plan.json").write_text(json.dumps(result.to_dict()))
+    if result.status == "failed":
+        print(f"ergosar plan-site: the planner failed: {result.message}", file=sys.stderr)
+        return 1
+    geoj = geo.plan_to_geojson(scene, spec, result)
+    write_json_file(out / "trajectories.geojson", geoj["trajectories"])
+    write_json_file(out / "starts.geojson", geoj["starts"])
+    wanted = {f.strip() for f in str(args.export).split(",") if f.strip() and f.strip() != "none"}
+    unknown = wanted - {"qgc", "kml", "gpx", "gpkg"}
+    if unknown:
+        return fail("plan-site", f"unknown --export format(s) {sorted(unknown)}; use qgc, kml, gpx, gpkg")
+    _exports(out, wanted, scene, spec, result, args.altitude_m)
+    print(
+        f"ergosar plan-site: {result.status}, ergodic metric {result.ergodic_metric:.4e} "
+        f"(normalised {result.ergodic_metric_normalized:.4e}) -> "
+        f"{out / 'trajectories.geojson'}",
+        file=sys.stderr,
+    )
+    return 0 if result.success else 1

@@ -1,0 +1,70 @@
+"""``ergosar serve``: the HTTP API (OGC API - Processes) with its embedded workers, or distributed."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+from typing import TYPE_CHECKING, Any
+
+from ergosar.cli.options import Subparsers
+
+if TYPE_CHECKING:
+    from service.settings import Settings
+
+LOG_LEVELS = ["critical", "error", "warning", "info", "debug"]
+
+
+def register(sub: Subparsers) -> None:
+    """Add the ``serve`` sub-command."""
+    serve = sub.add_parser("serve", help="run the HTTP API (OGC API - Processes)")
+    serve.add_argument("--host", default="127.0.0.1")
+    serve.add_argument("--port", type=int, default=8000)
+    serve.add_argument("--log-level", default="info", choices=LOG_LEVELS)
+    serve.add_argument(
+        "--api-workers", type=int, default=None, help="HTTP server processes (default ERGOSAR_API_WORKERS, 1)"
+    )
+    serve.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the API until interrupted; returns 0."""
+    import uvicorn
+
+    from service.app import create_app
+    from service.settings import get_settings
+
+    logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    settings = get_settings()
+    processes = args.api_workers or settings.api_workers
+    common: dict[str, Any] = {"host": args.host, "port": args.port, "log_level": args.log_level}
+    if processes == 1:
+        uvicorn.run(create_app(settings), timeout_graceful_shutdown=15, **common)
+        return 0
+    return _serve_multiprocess(settings, processes, common)
+
+
+def _serve_multiprocess(settings: Settings, processes: int, common: dict[str, Any]) -> int:
+    """Several uvicorn processes; in embedded mode this process owns the one local worker pool."""
+    import uvicorn
+
+    from service.artifacts import ArtifactStore
+    from service.dispatch import LocalDispatcher
+    from service.store import JobStore
+
+    pool = None
+    if not settings.distributed:
+        settings.data_dir.mkdir(parents=True, exist_ok=True)
+        store = JobStore(settings.sqlalchemy_url, schema=settings.database_schema)
+        store.create_tables()
+        store.dispose()
+        ArtifactStore(settings.data_dir).ensure()
+        pool = LocalDispatcher(settings.model_copy(update={"idle_poll_s": min(settings.idle_poll_s, 0.25)}))
+        pool.start()
+        os.environ["ERGOSAR_EXTERNAL_POOL"] = "1"
+    try:
+        uvicorn.run("service.app:app_from_env", factory=True, workers=processes, **common)
+    finally:
+        if pool is not None:
+            pool.stop()
+    return 0

@@ -34,6 +34,7 @@ lint: install
 	$(VENV)/bin/ruff check planner geo service ergosar tests benchmarks
 	$(VENV)/bin/ruff format --check planner geo service ergosar tests benchmarks
 	$(VENV)/bin/mypy
+	$(VENV)/bin/lint-imports
 
 format: install
 	$(VENV)/bin/ruff format planner geo service ergosar tests benchmarks
@@ -62,7 +63,7 @@ bench-experiment: install
 	$(PY) benchmarks/bench_experiment.py --out bench-results/experiment
 
 openapi: install
-	$(PY) -m service.openapi_export openapi/openapi.json
+	$(VENV)/bin/ergosar openapi openapi/openapi.json
 
 clean:
 	rm -rf $(VENV) bench-results .pytest_cache .ruff_cache .mypy_cache

@@ -33,16 +33,17 @@ COPY docker/ /tmp/docker/
 COPY pyproject.toml ./
 # dependencies first (a layer that survives code changes), then the code itself
 RUN if [ -f /tmp/docker/extra-ca.crt ]; then export PIP_CERT=/tmp/docker/extra-ca.crt; fi \
- && mkdir -p planner geo service \
- && touch planner/__init__.py geo/__init__.py service/__init__.py \
+ && mkdir -p planner geo service ergosar \
+ && touch planner/__init__.py geo/__init__.py service/__init__.py ergosar/__init__.py \
  && { test -f README.md || printf '# ergosar\n' > README.md; } \
  && pip install --upgrade pip \
  && pip install . \
  && pip uninstall -y ergosar \
- && rm -rf planner geo service build *.egg-info
+ && rm -rf planner geo service ergosar build *.egg-info
 COPY planner ./planner
 COPY geo ./geo
 COPY service ./service
+COPY ergosar ./ergosar
 RUN if [ -f /tmp/docker/extra-ca.crt ]; then export PIP_CERT=/tmp/docker/extra-ca.crt; fi \
  && pip install --no-deps . \
  && rm -rf /tmp/docker build *.egg-info \

@@ -7,7 +7,8 @@ Public API (the contract with the service, see ``DESIGN.md``)::
     spec = geo.scene_to_problem(scene, team, method=..., horizon_steps=..., dt=..., seed=...)
     out = geo.plan_to_geojson(scene, spec, result)
 
-``geo`` never imports ``service``; only :mod:`geo.io` opens files.
+``geo`` never imports ``service``; only :mod:`geo.io` opens files. Importing ``geo`` changes nothing in
+the process; a program calls :func:`configure_gdal` once at start-up.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from __future__ import annotations
 from geo import errors
 from geo.damage import DAMAGE_CLASSES, DEFAULT_LABEL_TABLE, DamageSet, rasterize_damage, read_damage
 from geo.georef import Georeference
-from geo.io import RasterInfo, inspect_raster
+from geo.io import RasterInfo, configure_gdal, inspect_raster
 from geo.output import candidates_feature_collection, plan_to_geojson
 from geo.problem import scene_to_problem
 from geo.scene import DEFAULT_BACKGROUND_WEIGHT, DEFAULT_DAMAGE_WEIGHTS, Scene, SceneOptions, build_scene
@@ -35,6 +36,7 @@ __all__ = [
     "TypeCandidates",
     "build_scene",
     "candidates_feature_collection",
+    "configure_gdal",
     "errors",
     "inspect_raster",
     "parse_start_zones",

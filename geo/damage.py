@@ -343,6 +343,14 @@ def _parse_xbd(obj: Mapping[str, Any]) -> tuple[list[tuple[Any, str, object]], C
     return out, drops
 
 
+def _make_valid_or_empty(geom: shapely.Geometry) -> shapely.Geometry:
+    """``make_valid`` of one geometry, or an empty polygon when GEOS cannot repair it (e.g. a ring of one point)."""
+    try:
+        return shapely.make_valid(geom, method="structure", keep_collapsed=False)
+    except shapely.errors.GEOSException:
+        return shapely.Polygon()
+
+
 def repair_polygons(
     geoms: GeometryArray,
 ) -> tuple[GeometryArray, npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
@@ -358,7 +366,10 @@ def repair_polygons(
     invalid = ~shapely.is_valid(geoms)
     out = geoms.copy()
     if invalid.any():
-        fixed = shapely.make_valid(geoms[invalid], method="structure", keep_collapsed=False)
+        try:
+            fixed = shapely.make_valid(geoms[invalid], method="structure", keep_collapsed=False)
+        except shapely.errors.GEOSException:  # one degenerate ring fails the whole batch: repair one by one
+            fixed = np.asarray([_make_valid_or_empty(g) for g in geoms[invalid]] + [None], dtype=object)[:-1]
         polys = []
         for g in fixed:
             parts = [p for p in shapely.get_parts(g) if p.geom_type in ("Polygon", "MultiPolygon")]

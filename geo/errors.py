@@ -2,7 +2,7 @@
 
 Every error carries a user-safe message: it says what is wrong with the input and how to fix it, and
 never contains a traceback, a server path the user did not give, or library internals. The service maps
-these classes to problem documents (``service/errors.py``); ``geo`` itself never imports the service.
+these classes to problem documents (``service/problems.py``); ``geo`` itself never imports the service.
 """
 
 from __future__ import annotations

@@ -13,7 +13,7 @@ default 0.5 m), capped at ``max_waypoints`` by uniform thinning, always keeping 
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -21,6 +21,10 @@ import shapely
 
 from geo.output import DECIMALS, plan_to_geojson
 from geo.scene import Scene
+
+if TYPE_CHECKING:  # the planner's types only: geo builds plans' outputs, it never runs the planner
+    from planner import PlanResult
+    from planner.spec import ProblemSpec
 
 QGC_WAYPOINT, QGC_TAKEOFF, QGC_LAND, QGC_RTL = 16, 22, 21, 20
 FIRMWARE = {"px4": 12, "ardupilot": 3}
@@ -65,7 +69,7 @@ def waypoints(positions: npt.ArrayLike, *, tolerance_m: float = 0.5, max_waypoin
     return keep
 
 
-def _robots(scene: Scene, spec: Any, result: Any) -> list[dict[str, Any]]:
+def _robots(scene: Scene, spec: ProblemSpec, result: PlanResult) -> list[dict[str, Any]]:
     """One entry per robot: properties, lon/lat coordinates, times and the motion of its type."""
     geo_plan = plan_to_geojson(scene, spec, result)
     motions = {t.name: t.motion for t in spec.team}
@@ -180,7 +184,7 @@ def _fmt(v: float) -> str:
     return f"{v:.{DECIMALS}f}".rstrip("0").rstrip(".")
 
 
-def to_kml(scene: Scene, spec: Any, result: Any, *, altitude_m: float = 0.0) -> str:
+def to_kml(scene: Scene, spec: ProblemSpec, result: PlanResult, *, altitude_m: float = 0.0) -> str:
     """A KML 2.2 document: one ``Placemark/LineString`` per robot (``lon,lat,alt``) and one start Point each."""
     ET.register_namespace("", KML_NS)
     kml = ET.Element(f"{{{KML_NS}}}kml")
@@ -204,7 +208,9 @@ def to_kml(scene: Scene, spec: Any, result: Any, *, altitude_m: float = 0.0) -> 
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(kml, encoding="unicode") + "\n"
 
 
-def to_gpx(scene: Scene, spec: Any, result: Any, *, tolerance_m: float = 0.5, max_waypoints: int = 500) -> str:
+def to_gpx(
+    scene: Scene, spec: ProblemSpec, result: PlanResult, *, tolerance_m: float = 0.5, max_waypoints: int = 500
+) -> str:
     """A GPX 1.1 document with one ``rte`` per robot (``rtept`` at the kept waypoints, lat/lon attributes)."""
     ET.register_namespace("", GPX_NS)
     gpx = ET.Element(f"{{{GPX_NS}}}gpx", {"version": "1.1", "creator": "ergosar"})
@@ -221,7 +227,7 @@ def to_gpx(scene: Scene, spec: Any, result: Any, *, tolerance_m: float = 0.5, ma
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(gpx, encoding="unicode") + "\n"
 
 
-def geopackage_layers(scene: Scene, spec: Any, result: Any) -> dict[str, dict[str, Any]]:
+def geopackage_layers(scene: Scene, spec: ProblemSpec, result: PlanResult) -> dict[str, dict[str, Any]]:
     """Layers for a GeoPackage in the scene's working CRS (metres): trajectories, starts, start regions.
 
     Returns ``{layer: {"geometry": WKB array, "fields": {name: array}, "geometry_type": str, "crs": str}}``

@@ -17,7 +17,7 @@ import json
 import math
 import os
 import warnings
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -46,18 +46,22 @@ GDAL_CACHE_MB = 64
 _TIFF_MAGIC = (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+")
 
 
-def _configure_process_env() -> None:
-    """Set the GDAL hardening variables in the process environment (read when GDAL registers drivers)."""
+def configure_gdal() -> None:
+    """Harden and bound GDAL for this process: call once at start-up, before the first raster is opened.
+
+    Sets, in the process environment (GDAL reads them when it registers its drivers): ``GDAL_SKIP=VRT``
+    (a VRT renamed ``.tif`` cannot point GDAL at other files), ``GDAL_DISABLE_READDIR_ON_OPEN=EMPTY_DIR``
+    (no directory listings beside an upload) and, unless already set, ``GDAL_CACHEMAX`` to
+    :data:`GDAL_CACHE_MB` (a decimated read of a mosaic without overviews decodes every tile once, and
+    GDAL's default cache of 5% of RAM would keep them all). Importing :mod:`geo` changes nothing; every
+    open in :mod:`geo.io` also runs inside :func:`gdal_env` with the driver restricted to GTiff, so a
+    library user who never calls this is still protected, only without the cache bound.
+    """
     skip = os.environ.get("GDAL_SKIP", "")
     if "VRT" not in skip.split():
         os.environ["GDAL_SKIP"] = (skip + " VRT").strip()
     os.environ["GDAL_DISABLE_READDIR_ON_OPEN"] = "EMPTY_DIR"
-    # a bounded block cache: a decimated read of a mosaic without overviews decodes every tile once, and
-    # GDAL's default cache (5% of RAM) would keep them all
     os.environ.setdefault("GDAL_CACHEMAX", str(GDAL_CACHE_MB))
-
-
-_configure_process_env()
 
 
 @contextmanager
@@ -125,6 +129,37 @@ class RasterInfo:
         """JSON-ready form (tuples become lists)."""
         d = asdict(self)
         return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> RasterInfo:
+        """The inverse of :meth:`to_dict` (lists become tuples again)."""
+        res = d["resolution_m"]
+        return cls(
+            crs=str(d["crs"]),
+            bounds=_four(d["bounds"]),
+            bounds_wgs84=_four(d["bounds_wgs84"]),
+            width=int(d["width"]),
+            height=int(d["height"]),
+            bands=int(d["bands"]),
+            resolution_m=(float(res[0]), float(res[1])) if isinstance(res, list | tuple) else (float(res),) * 2,
+            dtype=str(d["dtype"]),
+            transform=(
+                float(d["transform"][0]),
+                float(d["transform"][1]),
+                float(d["transform"][2]),
+                float(d["transform"][3]),
+                float(d["transform"][4]),
+                float(d["transform"][5]),
+            ),
+            nodata=None if d.get("nodata") is None else float(d["nodata"]),
+            has_alpha=bool(d["has_alpha"]),
+            overviews=tuple(int(v) for v in d.get("overviews", ())),
+            is_geographic=bool(d["is_geographic"]),
+        )
+
+
+def _four(v: Any) -> tuple[float, float, float, float]:
+    return (float(v[0]), float(v[1]), float(v[2]), float(v[3]))
 
 
 def _checked_path(path: str | os.PathLike[str]) -> Path:

@@ -6,8 +6,8 @@ in ``properties`` (``t_s``, seconds from the start), never in positions.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from typing import Any
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -17,6 +17,10 @@ from shapely.geometry.polygon import orient
 from geo.errors import GeoError
 from geo.scene import Scene
 from geo.zones import TypeCandidates, zone_name_at
+
+if TYPE_CHECKING:  # the planner's types only: geo builds plans' outputs, it never runs the planner
+    from planner import PlanResult
+    from planner.spec import AgentType, ProblemSpec
 
 DECIMALS = 7
 
@@ -32,7 +36,7 @@ def _ring_lonlat(scene: Scene, ring: npt.ArrayLike) -> list[list[float]]:
     return pts + [pts[0]] if pts[0] != pts[-1] else pts
 
 
-def _polygon_lonlat(scene: Scene, poly: Any) -> dict[str, Any]:
+def _polygon_lonlat(scene: Scene, poly: shapely.Polygon) -> dict[str, Any]:
     poly = orient(poly, 1.0)  # RFC 7946 right-hand rule: exterior counter-clockwise, holes clockwise
     rings = [_ring_lonlat(scene, np.asarray(poly.exterior.coords))]
     rings += [_ring_lonlat(scene, np.asarray(r.coords)) for r in poly.interiors]
@@ -83,7 +87,9 @@ def candidates_feature_collection(scene: Scene) -> dict[str, Any]:
     return {"type": "FeatureCollection", "features": feats}
 
 
-def _start_zone(tc: TypeCandidates | None, spec_type: Any, start_ref: Any, start_xy: Sequence[float]) -> str | None:
+def _start_zone(
+    tc: TypeCandidates | None, spec_type: AgentType | None, start_ref: Mapping[str, Any], start_xy: Sequence[float]
+) -> str | None:
     """Zone name of a robot's start: by ``start_ref`` when the spec's sets are the scene's, else by place."""
     if tc is None:
         return None
@@ -100,7 +106,7 @@ def _start_zone(tc: TypeCandidates | None, spec_type: Any, start_ref: Any, start
     return zone_name_at(tc, start_xy)
 
 
-def plan_to_geojson(scene: Scene, spec: Any, result: Any) -> dict[str, dict[str, Any]]:
+def plan_to_geojson(scene: Scene, spec: ProblemSpec, result: PlanResult) -> dict[str, dict[str, Any]]:
     """Georeference a plan: one LineString per robot and the start points, in WGS84.
 
     Parameters

@@ -196,12 +196,6 @@ class Scene:
         """Write :attr:`information_map` as a float32 GeoTIFF in the working CRS; returns the path."""
         return str(io.write_information_map(path, self.information_map, self.georef))
 
-    def candidates_geojson(self) -> dict[str, Any]:
-        """The footprint, start regions, point candidates and sampled points as RFC 7946 GeoJSON."""
-        from geo.output import candidates_feature_collection
-
-        return candidates_feature_collection(self)
-
 
 def _planning_shape(width_m: float, height_m: float, grid: int, max_px: int) -> tuple[int, int]:
     n_long = max(2, min(int(grid), int(max_px)))

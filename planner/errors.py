@@ -1,4 +1,4 @@
-"""Errors raised by the planner. None of them knows about HTTP; ``service.errors`` maps them."""
+"""Errors raised by the planner. None of them knows about HTTP; ``service.problems`` maps them."""
 
 from __future__ import annotations
 

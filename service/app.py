@@ -3,20 +3,20 @@
 from __future__ import annotations
 
 import logging
-import os
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
 from fastapi.routing import APIRoute
 
-from service.api import core, jobs, processes, rasters
-from service.artifacts import ArtifactStore
-from service.dispatch import make_dispatcher
-from service.errors import BodyLimitMiddleware, add_exception_handlers
-from service.openapi import install as install_openapi
+import geo
+from service.api import core, jobs, processes, rasters, results
+from service.api.handlers import BodyLimitMiddleware, add_exception_handlers
+from service.api.openapi import install as install_openapi
+from service.jobs.artifacts import ArtifactStore
+from service.jobs.store import JobStore
 from service.settings import Settings, get_settings
-from service.store import JobStore
+from service.workers import make_dispatcher
 
 logger = logging.getLogger("ergosar.service")
 
@@ -26,14 +26,6 @@ API_VERSION = "1.0.0"
 def operation_id(route: APIRoute) -> str:
     """Return a route's stable OpenAPI operation id: its ``name`` (``list_jobs``, ``execute_process`` ...)."""
     return route.name
-
-
-def harden_gdal() -> None:
-    """Set the GDAL options that keep uploaded files from opening VRTs or listing directories."""
-    skip = os.environ.get("GDAL_SKIP", "")
-    if "VRT" not in skip.split():
-        os.environ["GDAL_SKIP"] = (skip + " VRT").strip()
-    os.environ["GDAL_DISABLE_READDIR_ON_OPEN"] = "EMPTY_DIR"
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -47,7 +39,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        harden_gdal()
+        geo.configure_gdal()
         settings.data_dir.mkdir(parents=True, exist_ok=True)
         store = JobStore(settings.sqlalchemy_url, schema=settings.database_schema)
         store.create_tables()
@@ -82,6 +74,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(rasters.router)
     app.include_router(processes.router)
     app.include_router(jobs.router)
+    app.include_router(results.router)
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_request_bytes, exempt=("/rasters",))
     install_openapi(app)
     return app

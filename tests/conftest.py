@@ -9,9 +9,31 @@ service that did not start. The container-image tests are not skipped but desele
 from __future__ import annotations
 
 import os
+import shutil
+import tempfile
 from collections.abc import Generator
 
 import pytest
+from hypothesis import settings
+from hypothesis.configuration import set_hypothesis_home_dir
+
+# deterministic examples and no example database: a run replays nothing from an earlier one
+settings.register_profile("ergosar", database=None, derandomize=True, deadline=None)
+settings.load_profile("ergosar")
+
+_HYPOTHESIS_HOME: list[str] = []
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Hypothesis keeps its caches in a temporary directory of this run, not in ``.hypothesis/`` of the tree."""
+    _HYPOTHESIS_HOME.append(tempfile.mkdtemp(prefix="ergosar-hypothesis-"))
+    set_hypothesis_home_dir(_HYPOTHESIS_HOME[-1])
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    """Remove that directory."""
+    for path in _HYPOTHESIS_HOME:
+        shutil.rmtree(path, ignore_errors=True)
 
 
 @pytest.hookimpl(hookwrapper=True)

@@ -21,6 +21,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "ergosar.cli.experiment",
     "ergosar.cli.serve",
     "ergosar.cli.worker",
+    "ergosar.cli.openapi",
 )
 
 

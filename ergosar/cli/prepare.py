@@ -75,6 +75,7 @@ def prepare_site(cmd: str, args: argparse.Namespace) -> tuple[Scene, ProblemSpec
     from geo.io import read_json_file, write_json_file
     from planner import PlannerError, format_validation_error
 
+    geo.configure_gdal()
     try:
         damage = read_json_file(args.damage) if args.damage is not None else None
         zones = read_json_file(args.start_zones) if args.start_zones is not None else None
@@ -115,7 +116,7 @@ def prepare_site(cmd: str, args: argparse.Namespace) -> tuple[Scene, ProblemSpec
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     scene.write_information_map(out / "information_map.tif")
-    write_json_file(out / "candidates.geojson", scene.candidates_geojson())
+    write_json_file(out / "candidates.geojson", geo.candidates_feature_collection(scene))
     write_json_file(out / "problem.json", spec.model_dump(mode="json"))
     write_json_file(out / "report.json", scene.report, indent=1)
     print(f"ergosar {cmd}: {scene.report['message']}", file=sys.stderr)

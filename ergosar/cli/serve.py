@@ -48,9 +48,9 @@ def _serve_multiprocess(settings: Settings, processes: int, common: dict[str, An
     """Several uvicorn processes; in embedded mode this process owns the one local worker pool."""
     import uvicorn
 
-    from service.artifacts import ArtifactStore
-    from service.dispatch import LocalDispatcher
-    from service.store import JobStore
+    from service.jobs.artifacts import ArtifactStore
+    from service.jobs.store import JobStore
+    from service.workers.local import LocalDispatcher
 
     pool = None
     if not settings.distributed:

@@ -29,9 +29,9 @@ def run(args: argparse.Namespace) -> int:
         return fail("worker", "needs ERGOSAR_BROKER_URL (e.g. redis://127.0.0.1:6379/0)")
     limit_blas_threads()
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    from service.celery_app import make_celery
-    from service.local_worker import preload
-    from service.store import JobStore
+    from service.jobs.store import JobStore
+    from service.workers.celery_app import make_celery
+    from service.workers.runtime import preload
 
     preload()
     JobStore(settings.sqlalchemy_url, schema=settings.database_schema).create_tables()

@@ -232,6 +232,7 @@ def real_maps(team: str, n_maps: int, settings: ExperimentSettings) -> list[tupl
     """The real suite's problems (first ``n_maps`` sites) as ``(site, problem dict)``."""
     import geo
 
+    geo.configure_gdal()
     out = []
     for site in SITES[:n_maps]:
         with tempfile.TemporaryDirectory(prefix="ergosar-site-") as work:

@@ -6,9 +6,9 @@ from fastapi import APIRouter, Depends, Request
 from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import HTMLResponse, JSONResponse
 
+from service.api.deps import ArtifactsDep, DispatcherDep, JobStoreDep, get_owner
 from service.api.links import link
-from service.deps import ArtifactsDep, DispatcherDep, JobStoreDep, get_owner
-from service.models import ConformanceDeclaration, Health, LandingPage
+from service.api.models import ConformanceDeclaration, Health, LandingPage
 
 CONFORMANCE = [
     "http://www.opengis.net/spec/ogcapi-processes-1/1.0/conf/core",
@@ -64,7 +64,7 @@ def get_health(store: JobStoreDep, artifacts: ArtifactsDep, dispatcher: Dispatch
         database=db,
         artifacts=files,
         dispatcher=disp,
-        mode="distributed" if dispatcher.mode == "distributed" else "embedded",
+        mode=dispatcher.mode,
         workers=dispatcher.worker_count,
     )
     return JSONResponse(body.model_dump(), status_code=200 if ok else 503)

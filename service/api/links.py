@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from fastapi import Request
 
-from service.models import Link
+from service.api.models import Link
 
 
 def url(request: Request, path: str) -> str:

@@ -6,11 +6,11 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, Header, Request, Response
 
+from geo import RasterInfo
+from service.api.deps import DispatcherDep, JobStoreDep, OwnerDep, SettingsDep, get_owner
 from service.api.jobs import status_info
 from service.api.links import link, url
-from service.deps import DispatcherDep, JobStoreDep, OwnerDep, SettingsDep, get_owner
-from service.errors import invalid_field
-from service.models import (
+from service.api.models import (
     ExecuteRequest,
     ProblemDetails,
     ProcessDescription,
@@ -18,8 +18,8 @@ from service.models import (
     ProcessSummary,
     StatusInfo,
 )
-from service.processes import Process, check_inputs, get_process
-from service.processes import all_processes as _all
+from service.problems import invalid_field
+from service.processes import Process, all_processes, get_process
 
 router = APIRouter(prefix="/processes", tags=["processes"], dependencies=[Depends(get_owner)])
 _PROBLEMS: dict[int | str, dict[str, Any]] = {
@@ -28,7 +28,7 @@ _PROBLEMS: dict[int | str, dict[str, Any]] = {
 }
 
 
-def _summary(request: Request, p: Process) -> dict[str, Any]:
+def _summary(request: Request, p: Process[Any]) -> dict[str, Any]:
     return {
         "id": p.id,
         "title": p.title,
@@ -47,7 +47,7 @@ def _summary(request: Request, p: Process) -> dict[str, Any]:
 def list_processes(request: Request, settings: SettingsDep) -> ProcessList:
     """Return the processes this service runs."""
     return ProcessList(
-        processes=[ProcessSummary(**_summary(request, p)) for p in _all(settings)],
+        processes=[ProcessSummary(**_summary(request, p)) for p in all_processes(settings)],
         links=[link(request, "/processes", "self")],
     )
 
@@ -101,8 +101,12 @@ def execute_process(
     p = get_process(process_id, settings)
     if body.response == "raw":
         raise invalid_field("response", "only 'document' responses are offered")
-    inputs = p.validate_inputs(body.inputs, settings)
-    check_inputs(inputs, store, owner)
+
+    def raster_info(raster_id: str) -> RasterInfo | None:
+        rec = store.get_raster(raster_id, owner=owner)
+        return rec.info if rec is not None else None
+
+    inputs = p.validate_inputs(body.inputs, settings, raster_info)
     stored = inputs.model_dump(mode="json", exclude_unset=False)
     job, created = store.create_job(p.id, stored, owner=owner, idempotency_key=idempotency_key)
     if created:

@@ -12,11 +12,11 @@ from fastapi import APIRouter, Depends, Request, Response
 from python_multipart.multipart import MultipartParser, parse_options_header
 from starlette.concurrency import run_in_threadpool
 
+from service.api.deps import ArtifactsDep, JobStoreDep, OwnerDep, SettingsDep, get_owner
 from service.api.links import link, url
-from service.deps import ArtifactsDep, JobStoreDep, OwnerDep, SettingsDep, get_owner
-from service.errors import INVALID_INPUT, NO_SUCH_RASTER, PAYLOAD_TOO_LARGE, ServiceError, invalid_field
-from service.models import ProblemDetails, RasterInfo
-from service.store import RasterRecord
+from service.api.models import ProblemDetails, RasterInfo
+from service.jobs.store import JobStore, RasterRecord
+from service.problems import INVALID_INPUT, NO_SUCH_RASTER, PAYLOAD_TOO_LARGE, ServiceError, invalid_field
 
 router = APIRouter(prefix="/rasters", tags=["rasters"], dependencies=[Depends(get_owner)])
 
@@ -118,19 +118,17 @@ class _FilePart:
 
 def _raster_model(request: Request, rec: RasterRecord) -> RasterInfo:
     info = rec.info
-    res = info.get("resolution_m")
-    resolution = float(min(res)) if isinstance(res, list | tuple) else float(res or 0.0)
     return RasterInfo(
         id=rec.id,
         filename=rec.filename,
         size_bytes=rec.size_bytes,
-        crs=str(info.get("crs")),
-        bounds=[float(v) for v in info["bounds"]],
-        bounds_wgs84=[float(v) for v in info["bounds_wgs84"]],
-        width=int(info["width"]),
-        height=int(info["height"]),
-        bands=int(info["bands"]),
-        resolution_m=resolution,
+        crs=info.crs,
+        bounds=list(info.bounds),
+        bounds_wgs84=list(info.bounds_wgs84),
+        width=info.width,
+        height=info.height,
+        bands=info.bands,
+        resolution_m=min(info.resolution_m),
         created=rec.created,
         links=[link(request, f"/rasters/{rec.id}", "self")],
     )
@@ -208,7 +206,7 @@ async def upload_raster(
         info = await run_in_threadpool(geo.inspect_raster, tmp, max_pixels=settings.raster_max_pixels)
         final = artifacts.raster_path(raster_id)
         await asyncio.to_thread(shutil.move, tmp, final)
-        store.add_raster(raster_id, owner=owner, filename=part.filename, size_bytes=part.size, info=info.to_dict())
+        store.add_raster(raster_id, owner=owner, filename=part.filename, size_bytes=part.size, info=info)
     finally:
         shutil.rmtree(tmp_dir, ignore_errors=True)
     rec = store.get_raster(raster_id)
@@ -217,11 +215,11 @@ async def upload_raster(
     return _raster_model(request, rec)
 
 
-def _get(store: Any, raster_id: str, owner: str) -> RasterRecord:
+def _get(store: JobStore, raster_id: str, owner: str) -> RasterRecord:
     rec = store.get_raster(raster_id, owner=owner)
     if rec is None:
         raise ServiceError(404, NO_SUCH_RASTER, "No such raster", f"there is no raster {raster_id!r}")
-    return rec  # type: ignore[no-any-return]
+    return rec
 
 
 @router.get(

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from geo.damage import read_damage
@@ -73,6 +73,8 @@ xbd = st.fixed_dictionaries(
 
 @settings(max_examples=150, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(st.one_of(json_values, collection, crasar, xbd))
+# a ring of one repeated point: GEOS refuses to repair it ("Shell empty after removing invalid points")
+@example([{"label": None, "pixels": [], "EPSG:4326": [{"lat": 0.0, "lon": 0.0}] * 3}])
 def test_damage_reader_only_raises_geo_errors(obj: Any) -> None:
     from affine import Affine
 

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import json
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -116,9 +119,19 @@ def test_errors_are_value_errors_and_geo_errors() -> None:
     assert e.robot_type == "ugv" and "ugv" in str(e)
 
 
-def test_gdal_hardening_in_process_env() -> None:
-    assert "VRT" in os.environ["GDAL_SKIP"].split()
-    assert os.environ["GDAL_DISABLE_READDIR_ON_OPEN"] == "EMPTY_DIR"
+def test_importing_geo_leaves_the_environment_and_configure_gdal_hardens_it() -> None:
+    code = (
+        "import json, os; import geo; same = not any(k in os.environ for k in KEYS); "
+        "geo.configure_gdal(); print(json.dumps([same, os.environ['GDAL_SKIP'], "
+        "os.environ['GDAL_DISABLE_READDIR_ON_OPEN'], os.environ['GDAL_CACHEMAX']]))"
+    )
+    # rasterio and pyproj set their own CA-bundle variables on import; ours are the three GDAL settings
+    code = code.replace("KEYS", repr(("GDAL_SKIP", "GDAL_DISABLE_READDIR_ON_OPEN", "GDAL_CACHEMAX")))
+    env = {k: v for k, v in os.environ.items() if not k.startswith("GDAL_")}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True, timeout=60)
+    same, skip, readdir, cache = json.loads(out.stdout)
+    assert same, "importing geo changed os.environ"
+    assert "VRT" in skip.split() and readdir == "EMPTY_DIR" and int(cache) == geo.io.GDAL_CACHE_MB
 
 
 def test_valid_mask_from_nodata_is_decimated(make_tif: MakeTif) -> None:

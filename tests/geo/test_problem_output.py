@@ -142,7 +142,7 @@ def test_non_finite_positions_refused(webodm_scene: geo.Scene) -> None:
 
 
 def test_candidates_geojson_is_rfc7946(webodm_scene: geo.Scene, tmp_path: Path) -> None:
-    fc = webodm_scene.candidates_geojson()
+    fc = geo.candidates_feature_collection(webodm_scene)
     kinds = {f["properties"]["kind"] for f in fc["features"]}
     assert kinds == {"footprint", "region", "candidate", "sample"}
     for f in fc["features"]:
@@ -160,7 +160,7 @@ def test_outputs_validate_as_geojson_and_report_is_json(webodm_scene: geo.Scene)
         webodm_scene, TEAM, method="single_random", horizon_steps=20, dt=1.0, seed=0, options=FAST
     )
     out = geo.plan_to_geojson(webodm_scene, spec, planner.plan_spec(spec))
-    for fc in (out["trajectories"], out["starts"], webodm_scene.candidates_geojson()):
+    for fc in (out["trajectories"], out["starts"], geo.candidates_feature_collection(webodm_scene)):
         FeatureCollection.model_validate(fc)
         json.dumps(fc, allow_nan=False)
     json.dumps(webodm_scene.report, allow_nan=False)

@@ -36,7 +36,7 @@ def image(tmp_path_factory: pytest.TempPathFactory) -> str:
     if _podman("image", "exists", BASE, check=False).returncode != 0:
         pytest.skip(f"base image {BASE} missing (see ../shared/docs/container-testing.md)")
     ctx = tmp_path_factory.mktemp("image-context")
-    for name in ("planner", "geo", "service", "docker"):
+    for name in ("planner", "geo", "service", "ergosar", "docker"):
         shutil.copytree(REPO / name, ctx / name, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
     shutil.copy2(REPO / "pyproject.toml", ctx / "pyproject.toml")
     if (REPO / "README.md").is_file():

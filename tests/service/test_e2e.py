@@ -32,8 +32,8 @@ from service_testkit import (
     wait_until,
 )
 
+from service.jobs.store import JobStore
 from service.settings import Settings
-from service.store import JobStore
 
 pytestmark = [pytest.mark.e2e, pytest.mark.slow]
 KEY = "e2e-secret-key"

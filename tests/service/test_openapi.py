@@ -13,7 +13,7 @@ from typing import Any
 import pytest
 from service_testkit import ORTHOPHOTO, REPO, TERMINAL, Server, base_env, scene_inputs, wait_until
 
-from service.openapi_export import openapi_document, render
+from ergosar.cli.openapi import openapi_document, render
 
 COMMITTED = REPO / "openapi" / "openapi.json"
 OPERATION_IDS = {

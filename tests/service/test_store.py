@@ -10,8 +10,7 @@ from pathlib import Path
 import pytest
 import sqlalchemy as sa
 
-from service.settings import Settings
-from service.store import (
+from service.jobs.store import (
     ACCEPTED,
     DISMISSED,
     FAILED,
@@ -21,6 +20,7 @@ from service.store import (
     JobStore,
     jobs_table,
 )
+from service.settings import Settings
 
 
 @pytest.fixture(params=["sqlite", pytest.param("postgresql", marks=pytest.mark.distributed)])
@@ -40,7 +40,7 @@ def _age_heartbeat(store: JobStore, job_id: str, seconds: float) -> None:
     """Move a job's heartbeat into the past (as if its worker had died ``seconds`` ago)."""
     from datetime import timedelta
 
-    from service.store import utcnow
+    from service.jobs.store import utcnow
 
     with store.engine.connect() as conn:
         conn.execute(

@@ -13,11 +13,11 @@ from typing import Annotated
 from fastapi import Depends, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
-from service.artifacts import ArtifactStore
-from service.dispatch import Dispatcher
-from service.errors import UNAUTHORIZED, ServiceError
+from service.jobs.artifacts import ArtifactStore
+from service.jobs.store import JobStore
+from service.problems import UNAUTHORIZED, ServiceError
 from service.settings import Settings
-from service.store import JobStore
+from service.workers.dispatch import Dispatcher
 
 
 async def get_app_settings(request: Request) -> Settings:

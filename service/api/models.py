@@ -11,6 +11,9 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from service.jobs.store import JobStatus
+from service.workers.dispatch import Mode
+
 
 class Link(BaseModel):
     """A web link (OGC API Common)."""
@@ -42,7 +45,7 @@ class Health(BaseModel):
     database: bool
     artifacts: bool
     dispatcher: bool
-    mode: Literal["embedded", "distributed"]
+    mode: Mode
     workers: int
 
 
@@ -125,7 +128,7 @@ class StatusInfo(BaseModel):
     jobID: str  # noqa: N815 - OGC member name
     type: Literal["process"] = "process"
     processID: str  # noqa: N815 - OGC member name
-    status: Literal["accepted", "running", "successful", "failed", "dismissed"]
+    status: JobStatus
     message: str
     progress: int = Field(ge=0, le=100)
     created: datetime

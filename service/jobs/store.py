@@ -20,20 +20,25 @@ import uuid
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
-from typing import Any
+from typing import Any, Final, Literal, cast, get_args
 
 import sqlalchemy as sa
 from sqlalchemy import event
 from sqlalchemy.engine import Engine
 from sqlalchemy.exc import IntegrityError
 
-ACCEPTED = "accepted"
-RUNNING = "running"
-SUCCESSFUL = "successful"
-FAILED = "failed"
-DISMISSED = "dismissed"
-STATUSES: tuple[str, ...] = (ACCEPTED, RUNNING, SUCCESSFUL, FAILED, DISMISSED)
-TERMINAL: frozenset[str] = frozenset({SUCCESSFUL, FAILED, DISMISSED})
+from geo import RasterInfo
+from service.problems import IDEMPOTENCY_CONFLICT, WORKER_LOST, ServiceError
+
+JobStatus = Literal["accepted", "running", "successful", "failed", "dismissed"]
+"""A job's status (OGC API - Processes ``statusCode``): the one vocabulary of the store and the API."""
+STATUSES: tuple[JobStatus, ...] = get_args(JobStatus)
+ACCEPTED: Final = "accepted"
+RUNNING: Final = "running"
+SUCCESSFUL: Final = "successful"
+FAILED: Final = "failed"
+DISMISSED: Final = "dismissed"
+TERMINAL: frozenset[JobStatus] = frozenset({SUCCESSFUL, FAILED, DISMISSED})
 
 metadata = sa.MetaData()
 
@@ -77,8 +82,11 @@ rasters_table = sa.Table(
 )
 
 
-class IdempotencyConflictError(Exception):
-    """An ``Idempotency-Key`` was reused with a different request body."""
+class IdempotencyConflictError(ServiceError):
+    """An ``Idempotency-Key`` was reused with a different request body (409)."""
+
+    def __init__(self, detail: str) -> None:
+        super().__init__(409, IDEMPOTENCY_CONFLICT, "Idempotency key reused", detail)
 
 
 def utcnow() -> datetime:
@@ -105,7 +113,7 @@ class JobRecord:
     id: str
     process_id: str
     owner: str
-    status: str
+    status: JobStatus
     progress: int
     message: str
     created: datetime
@@ -129,7 +137,7 @@ class JobRecord:
             id=row["id"],
             process_id=row["process_id"],
             owner=row["owner"],
-            status=row["status"],
+            status=cast(JobStatus, row["status"]),
             progress=int(row["progress"]),
             message=row["message"] or "",
             created=_aware(row["created"]),  # type: ignore[arg-type]
@@ -150,13 +158,13 @@ class JobRecord:
 
 @dataclass(frozen=True)
 class RasterRecord:
-    """One uploaded raster: its id, owner, original file name, size and ``geo.RasterInfo.to_dict()``."""
+    """One uploaded raster: its id, owner, original file name, size and what ``geo`` read from its header."""
 
     id: str
     owner: str
     filename: str
     size_bytes: int
-    info: dict[str, Any]
+    info: RasterInfo
     created: datetime
 
 
@@ -426,7 +434,7 @@ class JobStore:
                 updated=now,
                 message=f"the job was interrupted {max_attempts} times (worker lost); giving up",
                 error={
-                    "type": "https://ergosar.example/problems/worker-lost",
+                    "type": WORKER_LOST,
                     "title": "Worker lost",
                     "status": 500,
                     "detail": f"the job's worker stopped answering {max_attempts} times",
@@ -551,7 +559,7 @@ class JobStore:
         return res.rowcount == 1
 
     # -- rasters ----------------------------------------------------------------------------------------
-    def add_raster(self, raster_id: str, *, owner: str, filename: str, size_bytes: int, info: dict[str, Any]) -> None:
+    def add_raster(self, raster_id: str, *, owner: str, filename: str, size_bytes: int, info: RasterInfo) -> None:
         """Record an uploaded, validated raster."""
         with self.engine.connect() as conn:
             conn.execute(
@@ -560,7 +568,7 @@ class JobStore:
                     owner=owner,
                     filename=filename,
                     size_bytes=size_bytes,
-                    info=info,
+                    info=info.to_dict(),
                     created=utcnow(),
                 )
             )
@@ -579,7 +587,7 @@ class JobStore:
             owner=row["owner"],
             filename=row["filename"],
             size_bytes=int(row["size_bytes"]),
-            info=row["info"],
+            info=RasterInfo.from_dict(row["info"]),
             created=_aware(row["created"]),  # type: ignore[arg-type]
         )
 

@@ -13,7 +13,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-MethodName = Literal["fixed", "single_random", "multi_random", "single_optimized", "multi_optimized"]
+from planner.spec import Method as MethodName
 
 
 class _Model(BaseModel):
@@ -192,6 +192,7 @@ class SceneInputsBase(_Model):
 
     orthomosaic: RasterReference
     damage: Any = Field(description="damage polygons inline: CRASAR list, GeoJSON FeatureCollection or xBD")
+    options: PlanOptions = Field(default_factory=PlanOptions)
 
     @field_validator("damage")
     @classmethod
@@ -213,7 +214,6 @@ class PlanSearchInputs(SceneInputsBase):
     starts: list[list[float]] | None = Field(
         default=None, description="method 'fixed' only: one [lon, lat] per robot in team order"
     )
-    options: PlanOptions = Field(default_factory=PlanOptions)
 
     @property
     def horizon_steps(self) -> int:
@@ -261,7 +261,6 @@ class InformationMapInputs(SceneInputsBase):
 
     start_zones: StartZones | None = None
     team_names: list[str] | None = Field(default=None, description="team entry names; default: from zones")
-    options: PlanOptions = Field(default_factory=PlanOptions)
 
     def names(self) -> list[str]:
         """Return the team names the scene is built for."""

@@ -1,9 +1,7 @@
-"""The job function, the same in embedded and distributed mode.
+"""The context a job's process runs in: progress, the cancel flag and a heartbeat that keeps the lease.
 
-:func:`run_job` claims a job in the store (one worker wins, with a lease), starts a heartbeat thread that
-writes progress and notices when the lease is lost (the job was dismissed or taken over), runs the
-process, and writes the results or a problem document, each write conditional on the lease. A job whose
-worker dies is claimed again once its heartbeat is stale.
+:class:`JobContext` implements :class:`service.processes.base.ProcessContext`. Its heartbeat thread writes
+progress to the store and notices when the lease is lost (the job was dismissed or taken over).
 """
 
 from __future__ import annotations
@@ -14,12 +12,15 @@ import socket
 import threading
 import time
 from collections.abc import Callable
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING
 
-from service.artifacts import ArtifactStore
-from service.errors import problem_for_exception
+from service.jobs.artifacts import ArtifactStore
+from service.jobs.store import JobRecord, JobStore
 from service.settings import Settings
-from service.store import JobRecord, JobStore
+
+if TYPE_CHECKING:
+    from planner import PlanProgress
 
 logger = logging.getLogger("ergosar.jobs")
 
@@ -77,7 +78,20 @@ class JobContext:
         self._lock = threading.Lock()
         self._thread = threading.Thread(target=self._beat_loop, name=f"heartbeat-{job.id[:8]}", daemon=True)
 
-    # -- used by processes ------------------------------------------------------------------------------
+    # -- used by processes (service.processes.base.ProcessContext) -------------------------------------
+    @property
+    def attempts(self) -> int:
+        """How many times this job has been started (1 on the first run)."""
+        return self.job.attempts
+
+    def raster_path(self, raster_id: str) -> Path:
+        """Path of an uploaded raster."""
+        return self.artifacts.raster_path(raster_id)
+
+    def output_dir(self) -> Path:
+        """The job's output directory (created)."""
+        return self.artifacts.job_dir(self.job.id, create=True)
+
     @property
     def cancelled(self) -> bool:
         """True when the job should stop now."""
@@ -100,16 +114,14 @@ class JobContext:
                 self._dirty = True
         self.check()
 
-    def planner_callback(self, lo: float, hi: float, label: str = "planning") -> Callable[[Any], None]:
+    def planner_callback(self, lo: float, hi: float, label: str = "planning") -> Callable[[PlanProgress], None]:
         """Return a planner callback mapping progress into ``[lo, hi]``; it raises StopIteration to cancel."""
 
-        def _cb(p: Any) -> None:
-            frac = float(getattr(p, "fraction", 0.0) or 0.0)
-            stage = getattr(p, "stage", "") or ""
-            metric = getattr(p, "metric", None)
-            msg = f"{label}: {stage}" if stage else label
-            if isinstance(metric, int | float):
-                msg += f" (ergodic metric {metric:.4g})"
+        def _cb(p: PlanProgress) -> None:
+            frac = float(p.fraction or 0.0)
+            msg = f"{label}: {p.stage}" if p.stage else label
+            if p.metric is not None:
+                msg += f" (objective {p.metric:.4g})"
             try:
                 self.progress(lo + (hi - lo) * min(max(frac, 0.0), 1.0), msg)
             except JobCancelledError as exc:
@@ -161,79 +173,3 @@ class JobContext:
                 logger.info("job %s: lease lost (dismissed or taken over); stopping", self.job.id)
                 self.lost.set()
                 lost_at = now
-
-
-def run_job(
-    job_id: str,
-    settings: Settings,
-    *,
-    store: JobStore | None = None,
-    lease: str | None = None,
-    hard_stop: bool = False,
-    shutdown: threading.Event | None = None,
-) -> str | None:
-    """Claim (unless ``lease`` is given) and run one job; return its final status, None if not claimed.
-
-    Parameters
-    ----------
-    job_id
-        The job to run.
-    settings
-        Service settings (database, artifact directory, heartbeat timings).
-    store
-        An open job store (one is created from the settings otherwise).
-    lease
-        A lease already obtained by :meth:`JobStore.claim_next`.
-    hard_stop, shutdown
-        See :class:`JobContext`.
-    """
-    from service.processes import get_process
-
-    own_store = store is None
-    store = store or JobStore(settings.sqlalchemy_url, schema=settings.database_schema)
-    try:
-        if lease is None:
-            lease = store.claim(
-                job_id,
-                worker_name(),
-                stale_after_s=settings.stale_after_s,
-                max_attempts=settings.max_attempts,
-            )
-            if lease is None:
-                logger.info("job %s is not runnable (done, dismissed or running elsewhere)", job_id)
-                return None
-        job = store.get_job(job_id)
-        if job is None:  # pragma: no cover - deleted under our feet
-            return None
-        artifacts = ArtifactStore(settings.data_dir)
-        ctx = JobContext(job, lease, store, artifacts, settings, hard_stop=hard_stop, shutdown=shutdown)
-        ctx.start()
-        try:
-            process = get_process(job.process_id, settings)
-            results = process.run(ctx, job.inputs)
-            ctx.check()
-        except (JobCancelledError, StopIteration):
-            ctx.stop()
-            if ctx.shutdown.is_set() and not ctx.lost.is_set():
-                store.release(job_id, lease, message="the worker stopped; queued to run again")
-                return "accepted"
-            logger.info("job %s stopped after its dismissal", job_id)
-            return "dismissed"
-        except Exception as exc:
-            ctx.stop()
-            problem = problem_for_exception(exc)
-            if problem.status >= 500:
-                logger.error("job %s failed", job_id, exc_info=exc)
-            else:
-                logger.info("job %s failed: %s", job_id, problem.detail)
-            store.fail(job_id, lease, problem.to_dict(f"/jobs/{job_id}"), message=problem.detail)
-            return "failed"
-        ctx.stop()
-        message = str(results.pop("_message", "") or "done")
-        if store.complete(job_id, lease, results, message=message):
-            return "successful"
-        logger.info("job %s finished but its lease was lost; result discarded", job_id)
-        return None
-    finally:
-        if own_store:
-            store.dispose()

@@ -1,68 +1,34 @@
-"""Dispatch: how accepted jobs reach a worker.
+"""Embedded mode: a supervised pool of local worker processes fed from the job store.
 
-Embedded mode (:class:`LocalDispatcher`): a pool of worker processes started with the app (one per core,
-one BLAS thread each). The workers take their work from the job store itself (claim the oldest runnable
-job), so the queue is the database: nothing is lost when the API dies, a job whose worker was killed is
-claimed again once its heartbeat is stale, and a supervisor thread replaces dead workers. ``submit`` only
-wakes an idle worker.
-
-Distributed mode (:class:`CeleryDispatcher`): jobs are sent as Celery tasks (acks late, rejected on worker
-loss) to ``ergosar worker`` processes; a reaper thread in the API puts jobs with a stale heartbeat back.
-In both modes the job function is :func:`service.jobs.run_job`.
+:class:`LocalDispatcher` (in the API) starts ``python -m service.workers.local INDEX`` per worker; each
+runs :func:`main`: it claims the oldest runnable job from the store, runs it, and waits for more. Its stdin
+is the wake-up pipe (any byte: look for work now; end of file: the API is gone, exit after the current
+job). SIGTERM asks it to stop: a running job is handed back to the queue.
 """
 
 from __future__ import annotations
 
 import logging
 import os
+import select
+import signal
 import subprocess
 import sys
 import threading
 import time
-from typing import Any, Protocol
+from typing import Any
 
+from planner.runtime import limit_blas_threads, single_thread_env
 from service.settings import Settings
+from service.workers.dispatch import Mode
 
 logger = logging.getLogger("ergosar.dispatch")
-
-BLAS_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS")
-
-
-def limit_blas_threads() -> None:
-    """Ask every BLAS / OpenMP runtime loaded later in this process for one thread."""
-    for name in BLAS_ENV:
-        os.environ[name] = "1"
-
-
-class Dispatcher(Protocol):
-    """What the API needs from a dispatcher."""
-
-    mode: str
-
-    def start(self) -> None:
-        """Start workers or connections."""
-
-    def stop(self) -> None:
-        """Stop them."""
-
-    def submit(self, job_id: str) -> None:
-        """Make sure the job will run (at least once)."""
-
-    def healthy(self) -> bool:
-        """True when jobs can be run."""
-
-    @property
-    def worker_count(self) -> int:
-        """Number of workers (local) or the configured concurrency hint."""
-
-
-# -- embedded mode ----------------------------------------------------------------------------------------
 
 SETTINGS_ENV = "ERGOSAR_WORKER_SETTINGS_JSON"
 
 
 class LocalDispatcher:
-    """A supervised pool of local worker processes (``python -m service.local_worker``) fed from the store.
+    """A supervised pool of local worker processes (``python -m service.workers.local``) fed from the store.
 
     The workers are plain subprocesses (not ``multiprocessing``), so embedding the app never re-imports the
     caller's main module. Each worker's stdin is its wake-up pipe: ``submit`` writes a byte to it, and an
@@ -74,7 +40,7 @@ class LocalDispatcher:
         Service settings; ``settings.worker_count`` processes are started.
     """
 
-    mode = "embedded"
+    mode: Mode = "embedded"
 
     def __init__(self, settings: Settings) -> None:
         self.settings = settings
@@ -94,11 +60,10 @@ class LocalDispatcher:
             return [p.pid for p in self._procs if p.poll() is None]
 
     def _spawn(self, index: int) -> subprocess.Popen[bytes]:
-        env = dict(os.environ)
-        env.update({k: "1" for k in BLAS_ENV})
+        env = single_thread_env()
         env[SETTINGS_ENV] = self.settings.model_dump_json()
         proc = subprocess.Popen(
-            [sys.executable, "-m", "service.local_worker", str(index)],
+            [sys.executable, "-m", "service.workers.local", str(index)],
             stdin=subprocess.PIPE,
             env=env,
         )
@@ -166,85 +131,13 @@ class LocalDispatcher:
         return bool(self.worker_pids())
 
 
-# -- distributed mode -------------------------------------------------------------------------------------
-
-
-class CeleryDispatcher:
-    """Send jobs to ``ergosar worker`` processes through Celery; reap stale jobs.
-
-    Parameters
-    ----------
-    settings
-        Service settings; ``broker_url`` must be set.
-    store
-        The API's job store (the reaper uses it).
-    """
-
-    mode = "distributed"
-
-    def __init__(self, settings: Settings, store: Any) -> None:
-        from service.celery_app import make_celery
-
-        self.settings = settings
-        self.store = store
-        self.app = make_celery(settings)
-        self._stopping = threading.Event()
-        self._reaper: threading.Thread | None = None
-
-    @property
-    def worker_count(self) -> int:
-        """The configured worker count hint (workers run elsewhere)."""
-        return self.settings.worker_count
-
-    def start(self) -> None:
-        """Send again every job still accepted (duplicates are harmless) and start the reaper."""
-        for job_id in self.store.pending_job_ids():
-            self.submit(job_id)
-        self._reaper = threading.Thread(target=self._reap_loop, name="ergosar-reaper", daemon=True)
-        self._reaper.start()
-
-    def _reap_loop(self) -> None:
-        while not self._stopping.wait(self.settings.reaper_interval_s):
-            try:
-                ids = self.store.reap_stale(
-                    stale_after_s=self.settings.stale_after_s, max_attempts=self.settings.max_attempts
-                )
-                for job_id in ids:
-                    logger.warning("job %s: its worker stopped answering; sending it again", job_id)
-                    self.submit(job_id)
-            except Exception:
-                logger.warning("reaper pass failed", exc_info=True)
-
-    def stop(self) -> None:
-        """Stop the reaper and close broker connections."""
-        self._stopping.set()
-        if self._reaper is not None:
-            self._reaper.join(timeout=5)
-        self.app.close()
-
-    def submit(self, job_id: str) -> None:
-        """Send the job as a Celery task."""
-        from service.celery_app import TASK_NAME
-
-        self.app.send_task(TASK_NAME, args=[job_id], queue=self.settings.celery_queue)
-
-    def healthy(self) -> bool:
-        """True when the broker answers."""
-        try:
-            with self.app.connection_for_write() as conn:
-                conn.ensure_connection(max_retries=1, timeout=2)
-            return True
-        except Exception:
-            return False
-
-
 class ExternalPoolDispatcher:
     """Embedded mode with several API processes: the local pool runs in the parent ``ergosar serve``.
 
     The workers find new jobs in the store on their own (they poll), so there is nothing to send.
     """
 
-    mode = "embedded"
+    mode: Mode = "embedded"
 
     def __init__(self, settings: Settings) -> None:
         self.settings = settings
@@ -268,10 +161,60 @@ class ExternalPoolDispatcher:
         return os.getppid() != 1
 
 
-def make_dispatcher(settings: Settings, store: Any) -> Dispatcher:
-    """Return the dispatcher for these settings (Celery when a broker URL is set)."""
-    if settings.distributed:
-        return CeleryDispatcher(settings, store)
-    if settings.external_pool:
-        return ExternalPoolDispatcher(settings)
-    return LocalDispatcher(settings)
+def main(argv: list[str] | None = None) -> int:
+    """Run the worker loop until SIGTERM or the API goes away."""
+    args = sys.argv[1:] if argv is None else argv
+    index = args[0] if args else "0"
+    limit_blas_threads()
+    logging.basicConfig(level=logging.INFO, format=f"%(asctime)s worker-{index} %(levelname)s %(name)s: %(message)s")
+    settings = Settings.model_validate_json(os.environ[SETTINGS_ENV])
+    from service.workers.runtime import lower_priority, preload
+
+    lower_priority(settings.worker_nice)
+    preload()
+    # the job machinery is imported here, in the worker process only: the API imports this module for
+    # LocalDispatcher and does not need it
+    from service.jobs.context import worker_name
+    from service.jobs.run import run_job
+    from service.jobs.store import JobStore
+
+    shutdown = threading.Event()
+
+    def _term(_sig: int, _frame: Any) -> None:
+        shutdown.set()
+
+    signal.signal(signal.SIGTERM, _term)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    store = JobStore(settings.sqlalchemy_url, schema=settings.database_schema)
+    name = worker_name()
+    stdin = sys.stdin.fileno()
+    parent_alive = True
+    while not shutdown.is_set():
+        try:
+            claimed = store.claim_next(name, stale_after_s=settings.stale_after_s, max_attempts=settings.max_attempts)
+        except Exception:
+            logger.warning("worker %s could not reach the job store", name, exc_info=True)
+            claimed = None
+        if claimed is not None:
+            job_id, lease = claimed
+            try:
+                run_job(job_id, settings, store=store, lease=lease, hard_stop=True, shutdown=shutdown)
+            except Exception:
+                logger.exception("job %s crashed the worker loop", job_id)
+            continue
+        if not parent_alive:
+            break
+        try:
+            ready, _, _ = select.select([stdin], [], [], settings.idle_poll_s)
+        except InterruptedError:  # pragma: no cover - PEP 475 retries
+            continue
+        if ready:
+            data = os.read(stdin, 65536)
+            if not data:
+                parent_alive = False
+    store.dispose()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

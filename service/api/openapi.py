@@ -2,7 +2,8 @@
 
 FastAPI documents request-validation errors as its own ``HTTPValidationError``; this API answers them
 (and every other error) as RFC 7807 problems, so the document says so, and generated clients get one
-error model.
+error model. ``ergosar openapi openapi/openapi.json`` writes the committed document (``make openapi``);
+a test checks that it matches the app.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from typing import Any
 from fastapi import FastAPI
 from fastapi.openapi.utils import get_openapi
 
-from service.errors import PROBLEM_MEDIA_TYPE
+from service.problems import PROBLEM_MEDIA_TYPE
 
 _PROBLEM_REF = {"$ref": "#/components/schemas/ProblemDetails"}
 

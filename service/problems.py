@@ -1,0 +1,161 @@
+"""Problem documents (RFC 7807): the one table that maps the layers' errors to statuses and type URIs.
+
+``geo`` and ``planner`` raise their own errors and know nothing of HTTP. :data:`ERROR_TABLE` maps their
+classes to a status, a type URI and a title (an exception takes the entry of its nearest class in the
+table, walking its MRO, so subclasses inherit their parent's entry); the message of those errors is
+user-safe by contract and becomes the ``detail``. The service's own errors are :class:`ServiceError`
+instances. Anything unmapped is a 500 whose traceback goes to the log and whose detail says nothing
+internal.
+
+This module imports no web framework: the job function (in worker processes) uses
+:func:`problem_for_exception` too, so a failed job carries the same document the API would answer with.
+The API's handlers (:mod:`service.api.handlers`) add the framework's own request errors on top.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import pydantic
+
+from geo import errors as geo_errors
+from planner import errors as planner_errors
+
+PROBLEM_MEDIA_TYPE = "application/problem+json"
+OGC = "http://www.opengis.net/def/exceptions/ogcapi-processes-1/1.0/"
+NO_SUCH_PROCESS = OGC + "no-such-process"
+NO_SUCH_JOB = OGC + "no-such-job"
+RESULT_NOT_READY = OGC + "result-not-ready"
+_URN = "urn:ergosar:problem:"
+INVALID_INPUT = _URN + "invalid-input"
+NO_SUCH_RASTER = _URN + "no-such-raster"
+PAYLOAD_TOO_LARGE = _URN + "payload-too-large"
+UNSUPPORTED_MEDIA_TYPE = _URN + "unsupported-media-type"
+UNAUTHORIZED = _URN + "unauthorized"
+IDEMPOTENCY_CONFLICT = _URN + "idempotency-conflict"
+INTERNAL = _URN + "internal"
+WORKER_LOST = _URN + "worker-lost"
+PLANNING_FAILED = _URN + "planning-failed"
+
+ERROR_TABLE: Mapping[type[BaseException], tuple[int, str, str]] = {
+    # geo: bad rasters, polygons, CRSs are the client's input
+    geo_errors.RasterError: (422, _URN + "invalid-raster", "Invalid raster"),
+    geo_errors.InvalidGeometryError: (422, _URN + "invalid-geometry", "Invalid geometry"),
+    geo_errors.CRSError: (422, _URN + "crs", "Coordinate reference system problem"),
+    geo_errors.EmptySceneError: (422, _URN + "empty-scene", "Nothing to search"),
+    geo_errors.NoStartZoneError: (422, _URN + "no-start-zone", "No start zone for a robot type"),
+    geo_errors.GeoError: (422, _URN + "geo", "Geospatial input problem"),
+    # planner
+    planner_errors.InvalidProblemError: (422, _URN + "invalid-problem", "The problem cannot be planned"),
+    planner_errors.InfeasibleTeamError: (422, _URN + "infeasible-team", "The team cannot be placed"),
+    planner_errors.PlannerError: (500, _URN + "planner", "Planning failed"),
+    # inputs validated outside the web framework's own request parsing
+    pydantic.ValidationError: (422, INVALID_INPUT, "Invalid input"),
+}
+"""Exception class -> (HTTP status, problem type URI, title)."""
+
+
+@dataclass
+class Problem:
+    """An RFC 7807 problem document (``errors`` lists ``{field, message}`` for validation problems)."""
+
+    status: int
+    type: str
+    title: str
+    detail: str
+    errors: list[dict[str, str]] = field(default_factory=list)
+    headers: dict[str, str] = field(default_factory=dict)
+
+    def to_dict(self, instance: str | None = None) -> dict[str, Any]:
+        """Return the JSON body."""
+        body: dict[str, Any] = {"type": self.type, "title": self.title, "status": self.status, "detail": self.detail}
+        if instance is not None:
+            body["instance"] = instance
+        if self.errors:
+            body["errors"] = self.errors
+        return body
+
+
+class ServiceError(Exception):
+    """An error the service raises itself, with its problem document."""
+
+    def __init__(
+        self, status: int, type_: str, title: str, detail: str, *, headers: dict[str, str] | None = None
+    ) -> None:
+        super().__init__(detail)
+        self.problem = Problem(status=status, type=type_, title=title, detail=detail, headers=headers or {})
+
+
+def no_such_job(job_id: str) -> ServiceError:
+    """Return the OGC ``no-such-job`` error."""
+    return ServiceError(404, NO_SUCH_JOB, "No such job", f"there is no job {job_id!r}")
+
+
+def no_such_process(process_id: str) -> ServiceError:
+    """Return the OGC ``no-such-process`` error."""
+    return ServiceError(404, NO_SUCH_PROCESS, "No such process", f"there is no process {process_id!r}")
+
+
+def invalid_input(exc: pydantic.ValidationError, prefix: str) -> ServiceError:
+    """Return a 422 error for a pydantic ``ValidationError`` whose fields are named under ``prefix``."""
+    errs = validation_errors(exc.errors(), prefix)
+    err = ServiceError(422, INVALID_INPUT, "Invalid input", "; ".join(f"{e['field']}: {e['message']}" for e in errs))
+    err.problem.errors = errs
+    return err
+
+
+def invalid_field(name: str, message: str) -> ServiceError:
+    """Return a 422 error naming one input field."""
+    err = ServiceError(422, INVALID_INPUT, "Invalid input", f"{name}: {message}")
+    err.problem.errors = [{"field": name, "message": message}]
+    return err
+
+
+def _loc_to_field(loc: Iterable[Any]) -> str:
+    parts = [str(p) for p in loc if p not in ("body",)]
+    return ".".join(parts) or "(root)"
+
+
+def validation_errors(errors: Iterable[Mapping[str, Any]], prefix: str = "") -> list[dict[str, str]]:
+    """``[{field, message}]`` of pydantic-style error dicts, field names dotted and put under ``prefix``."""
+    out = []
+    for e in errors:
+        name = _loc_to_field(e.get("loc", ()))
+        if prefix and not name.startswith(prefix):
+            name = f"{prefix}.{name}" if name != "(root)" else prefix
+        out.append({"field": name, "message": str(e.get("msg", ""))})
+    return out
+
+
+def validation_problem(errors: Iterable[Mapping[str, Any]], prefix: str = "") -> Problem:
+    """A 422 ``invalid-input`` problem listing pydantic-style errors."""
+    errs = validation_errors(errors, prefix)
+    return Problem(422, INVALID_INPUT, "Invalid input", "; ".join(f"{e['field']}: {e['message']}" for e in errs), errs)
+
+
+def table_entry(exc: BaseException) -> tuple[type[BaseException], tuple[int, str, str]] | None:
+    """The nearest class of ``exc``'s MRO in :data:`ERROR_TABLE` and its entry, or None."""
+    for cls in type(exc).__mro__:
+        entry = ERROR_TABLE.get(cls)
+        if entry is not None:
+            return cls, entry
+    return None
+
+
+def problem_for_exception(exc: BaseException) -> Problem:
+    """Return the problem document for any exception (the one mapping used by the API and the jobs)."""
+    if isinstance(exc, ServiceError):
+        return exc.problem
+    if isinstance(exc, pydantic.ValidationError):
+        return validation_problem(exc.errors())
+    found = table_entry(exc)
+    if found is None:
+        return Problem(500, INTERNAL, "Internal error", "the service failed unexpectedly; see the service log")
+    cls, (status, type_, title) = found
+    detail = str(exc) or title
+    if status >= 500:
+        # planner errors say what went wrong in the optimiser (user-safe by contract); others say nothing
+        detail = f"{title}: {detail}" if issubclass(cls, planner_errors.PlannerError) else "see the service log"
+    return Problem(status, type_, title, detail)

@@ -1,0 +1,166 @@
+"""What every process is: its OGC description, its input model and the work a job does.
+
+A process never sees the job machinery: its work function gets a :class:`ProcessContext` (progress,
+cancellation, where to read rasters and write outputs), which :class:`service.jobs.context.JobContext`
+implements. So this room depends on nothing above it, and worker processes import no web framework.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Generic, Protocol, TypeVar
+
+from pydantic import BaseModel, ValidationError
+
+from service.problems import invalid_input
+from service.settings import Settings
+
+if TYPE_CHECKING:
+    from geo import RasterInfo
+    from planner import PlanProgress
+
+InputsT = TypeVar("InputsT", bound=BaseModel)
+
+RasterLookup = Callable[[str], "RasterInfo | None"]
+"""Raster id -> what ``geo`` read from its header, or None when the caller has no such raster."""
+
+
+class ProcessContext(Protocol):
+    """What a process's work function may use while it runs in a job."""
+
+    @property
+    def settings(self) -> Settings:
+        """The service settings."""
+
+    @property
+    def attempts(self) -> int:
+        """How many times this job has been started (1 on the first run)."""
+
+    def raster_path(self, raster_id: str) -> Path:
+        """Path of an uploaded raster (it may have been deleted since the job was accepted)."""
+
+    def output_dir(self) -> Path:
+        """The job's own output directory (created)."""
+
+    def progress(self, fraction: float, message: str | None = None) -> None:
+        """Report progress (0..1, never going back); raises when the job must stop."""
+
+    def check(self) -> None:
+        """Raise when the job must stop (dismissed, taken over, worker shutting down)."""
+
+    def planner_callback(self, lo: float, hi: float, label: str = "planning") -> Callable[[PlanProgress], None]:
+        """A planner callback mapping its progress into ``[lo, hi]``; it raises StopIteration to cancel."""
+
+
+@dataclass(frozen=True)
+class Process(Generic[InputsT]):
+    """One process: its description, its inputs model and the function a job runs.
+
+    ``check`` (optional) validates what needs the store or ``geo`` before a job is accepted (the raster
+    exists and belongs to the caller, polygons parse); it raises 422 service errors naming the input.
+    """
+
+    id: str
+    title: str
+    description: str
+    inputs_model: type[InputsT]
+    outputs: Mapping[str, dict[str, Any]]
+    work: Callable[[ProcessContext, InputsT], dict[str, Any]]
+    check: Callable[[InputsT, RasterLookup, Settings], None] | None = None
+    version: str = "1.0.0"
+
+    def validate_inputs(self, inputs: Mapping[str, Any], settings: Settings, rasters: RasterLookup) -> InputsT:
+        """Validate execution inputs; raises a 422 service error naming the field (``inputs.<name>``)."""
+        try:
+            model = self.inputs_model.model_validate(inputs)
+        except ValidationError as exc:
+            raise invalid_input(exc, "inputs") from exc
+        if self.check is not None:
+            self.check(model, rasters, settings)
+        return model
+
+    def run(self, ctx: ProcessContext, inputs: Mapping[str, Any]) -> dict[str, Any]:
+        """Validate the stored inputs again and do the work."""
+        return self.work(ctx, self.inputs_model.model_validate(inputs))
+
+    def input_descriptions(self) -> dict[str, dict[str, Any]]:
+        """Return the OGC input descriptions: title, description, occurrence, a self-contained JSON schema."""
+        schema = self.inputs_model.model_json_schema(ref_template="#/$defs/{model}")
+        defs = schema.get("$defs", {})
+        required = set(schema.get("required", []))
+        out = {}
+        for name, prop in schema.get("properties", {}).items():
+            field = self.inputs_model.model_fields[name]
+            sub = dict(prop)
+            used = _referenced_defs(sub, defs)
+            if used:
+                sub["$defs"] = used
+            description = field.description or ""
+            if not description and isinstance(field.annotation, type) and field.annotation.__doc__:
+                description = field.annotation.__doc__.strip().split("\n")[0]
+            out[name] = {
+                "title": prop.get("title", name),
+                "description": description,
+                "minOccurs": 1 if name in required else 0,
+                "maxOccurs": 1,
+                "schema": sub,
+            }
+        return out
+
+
+def _referenced_defs(node: Any, defs: dict[str, Any]) -> dict[str, Any]:
+    """Return the ``$defs`` entries ``node`` refers to, directly or through other entries."""
+    found: dict[str, Any] = {}
+    stack = [node]
+    while stack:
+        item = stack.pop()
+        if isinstance(item, dict):
+            ref = item.get("$ref")
+            if isinstance(ref, str) and ref.startswith("#/$defs/"):
+                key = ref.rsplit("/", 1)[1]
+                if key not in found and key in defs:
+                    found[key] = defs[key]
+                    stack.append(defs[key])
+            stack.extend(item.values())
+        elif isinstance(item, list):
+            stack.extend(item)
+    return found
+
+
+def to_jsonable(obj: Any) -> Any:
+    """Return ``obj`` as plain JSON data (numpy arrays and scalars, dataclasses, models; NaN -> None)."""
+    if obj is None or isinstance(obj, bool | str | int):
+        return obj
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {str(k): to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple | set):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, BaseModel):
+        return to_jsonable(obj.model_dump(mode="json"))
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return to_jsonable({f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)})
+    if isinstance(obj, Path):
+        return str(obj)
+    tolist = getattr(obj, "tolist", None)
+    if callable(tolist):  # numpy arrays and scalars
+        return to_jsonable(tolist())
+    to_dict = getattr(obj, "to_dict", None)
+    if callable(to_dict):
+        return to_jsonable(to_dict())
+    return str(obj)
+
+
+def feature_collection_schema(geometry: str) -> dict[str, Any]:
+    """A JSON schema for an output FeatureCollection of ``geometry`` features."""
+    return {
+        "type": "object",
+        "description": f"GeoJSON FeatureCollection of {geometry}s (RFC 7946, lon/lat)",
+        "required": ["type", "features"],
+        "properties": {"type": {"const": "FeatureCollection"}, "features": {"type": "array"}},
+    }

@@ -1,0 +1,116 @@
+"""The scene part shared by both processes: options for ``geo``, checks before a job, the map in a job."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+from pydantic import ValidationError
+
+from service.problems import NO_SUCH_RASTER, ServiceError, invalid_field, invalid_input, problem_for_exception
+from service.processes.base import ProcessContext, RasterLookup
+from service.processes.inputs import PlanOptions, SceneInputsBase
+from service.settings import Settings
+
+if TYPE_CHECKING:
+    from geo import Scene, SceneOptions
+
+INFORMATION_MAP_FILE = "information-map.tif"
+"""The information map GeoTIFF every scene job writes into its output directory."""
+GEOTIFF = "image/tiff; application=geotiff"
+
+
+def scene_options(options: PlanOptions, settings: Settings | None = None) -> SceneOptions:
+    """Build ``geo.SceneOptions`` from the options that were set (raises pydantic ``ValidationError``)."""
+    import geo
+
+    wanted: dict[str, Any] = {
+        "grid": options.planning_grid,
+        "damage_weights": options.damage_weights,
+        "background_weight": options.background_weight,
+        "smoothing_m": options.smoothing_m,
+        "label_property": options.label_property,
+        "fill_value": options.nodata_fill_value,
+        "fill_tolerance": options.nodata_fill_tolerance,
+    }
+    if settings is not None:
+        wanted["max_pixels"] = settings.raster_max_pixels
+    return geo.SceneOptions(**{k: v for k, v in wanted.items() if v is not None})
+
+
+def _field_problem(exc: Exception, field: str) -> ServiceError:
+    problem = problem_for_exception(exc)
+    if problem.status >= 500:
+        raise exc
+    err = ServiceError(problem.status, problem.type, problem.title, f"{field}: {problem.detail}")
+    err.problem.errors = [{"field": field, "message": problem.detail}]
+    return err
+
+
+def check_scene_inputs(inputs: SceneInputsBase, rasters: RasterLookup, settings: Settings) -> None:
+    """Check what needs the store or ``geo`` before a job is accepted.
+
+    The options are accepted by ``geo.SceneOptions``, the raster exists and is the caller's, and the start
+    zones and damage parse. Raises a 422 service error naming the input (``inputs.options``,
+    ``inputs.orthomosaic.href``, ``inputs.start_zones``, ``inputs.damage``) with the type URI of the
+    underlying ``geo`` error.
+    """
+    import geo
+
+    try:
+        scene_options(inputs.options, settings)
+    except ValidationError as exc:
+        raise invalid_input(exc, "inputs.options") from exc
+    try:
+        raster_id = inputs.orthomosaic.raster_id
+    except ValueError as exc:
+        raise invalid_field("inputs.orthomosaic.href", str(exc)) from exc
+    info = rasters(raster_id)
+    if info is None:
+        raise invalid_field(
+            "inputs.orthomosaic.href", f"there is no uploaded raster {raster_id!r}; upload it with POST /rasters"
+        )
+    zones = getattr(inputs, "start_zones", None)
+    if zones is not None:
+        try:
+            geo.parse_start_zones(zones.model_dump(exclude_none=True))
+        except Exception as exc:
+            raise _field_problem(exc, "inputs.start_zones") from exc
+    try:
+        geo.read_damage(
+            inputs.damage,
+            target_crs=info.crs,
+            pixel_transform=info.affine,
+            pixel_crs=info.crs,
+            label_property=inputs.options.label_property,
+        )
+    except Exception as exc:
+        raise _field_problem(exc, "inputs.damage") from exc
+
+
+def build_job_scene(ctx: ProcessContext, inputs: SceneInputsBase, team_names: list[str]) -> Scene:
+    """Build the scene of a job and write its information map GeoTIFF into the job's output directory."""
+    import geo
+
+    ctx.progress(0.02, "reading the orthomosaic and the damage polygons")
+    path = ctx.raster_path(inputs.orthomosaic.raster_id)
+    if not path.exists():
+        raise ServiceError(
+            422, NO_SUCH_RASTER, "No such raster", "the orthomosaic raster was deleted before the job ran"
+        )
+    zones = getattr(inputs, "start_zones", None)
+    scene = geo.build_scene(
+        path,
+        damage=inputs.damage,
+        start_zones=zones.model_dump(exclude_none=True) if zones is not None else None,
+        team_names=team_names,
+        options=scene_options(inputs.options, ctx.settings),
+    )
+    ctx.progress(0.12, "information map ready")
+    scene.write_information_map(ctx.output_dir() / INFORMATION_MAP_FILE)
+    return scene
+
+
+def report_message(scene: Scene) -> str:
+    """One line for the job's message: what ``geo`` read, repaired and dropped."""
+    message = scene.report.get("message")
+    return str(message) if message else "done"

@@ -1,0 +1,116 @@
+"""The Celery application of distributed mode: one task, which calls the same job function as embedded mode.
+
+:class:`CeleryDispatcher` sends the tasks (in the API) and reaps jobs whose worker stopped answering.
+Tasks are acknowledged late and rejected (requeued) when their worker process is lost; a worker takes one
+task at a time (prefetch 1). Delivery is at least once; :meth:`service.jobs.store.JobStore.claim` makes sure a
+job runs to completion once.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from typing import Any
+
+from celery import Celery
+
+from service.jobs.store import JobStore
+from service.settings import Settings, get_settings
+from service.workers.dispatch import Mode
+
+TASK_NAME = "ergosar.run_job"
+logger = logging.getLogger("ergosar.celery")
+
+
+def make_celery(settings: Settings) -> Celery:
+    """Return a Celery app for ``settings.broker_url`` with the ``ergosar.run_job`` task registered."""
+    app = Celery("ergosar", broker=settings.broker_url, set_as_current=False)
+    app.conf.update(
+        task_acks_late=True,
+        task_reject_on_worker_lost=True,
+        worker_prefetch_multiplier=1,
+        task_serializer="json",
+        accept_content=["json"],
+        task_ignore_result=True,
+        task_default_queue=settings.celery_queue,
+        broker_connection_retry_on_startup=True,
+        broker_transport_options={"visibility_timeout": 6 * 3600},
+        worker_hijack_root_logger=False,
+        worker_send_task_events=False,
+        task_send_sent_event=False,
+        worker_enable_remote_control=False,
+    )
+
+    @app.task(name=TASK_NAME, bind=True, ignore_result=True)  # type: ignore[untyped-decorator]  # Celery is untyped
+    def run_job_task(self: Any, job_id: str) -> str | None:
+        # imported when a task runs: the API builds this app only to send tasks
+        from service.jobs.run import run_job
+
+        return run_job(job_id, get_settings(), hard_stop=True)
+
+    return app
+
+
+class CeleryDispatcher:
+    """Send jobs to ``ergosar worker`` processes through Celery; reap stale jobs.
+
+    Parameters
+    ----------
+    settings
+        Service settings; ``broker_url`` must be set.
+    store
+        The API's job store (the reaper uses it).
+    """
+
+    mode: Mode = "distributed"
+
+    def __init__(self, settings: Settings, store: JobStore) -> None:
+        self.settings = settings
+        self.store = store
+        self.app = make_celery(settings)
+        self._stopping = threading.Event()
+        self._reaper: threading.Thread | None = None
+
+    @property
+    def worker_count(self) -> int:
+        """The configured worker count hint (workers run elsewhere)."""
+        return self.settings.worker_count
+
+    def start(self) -> None:
+        """Send again every job still accepted (duplicates are harmless) and start the reaper."""
+        for job_id in self.store.pending_job_ids():
+            self.submit(job_id)
+        self._reaper = threading.Thread(target=self._reap_loop, name="ergosar-reaper", daemon=True)
+        self._reaper.start()
+
+    def _reap_loop(self) -> None:
+        while not self._stopping.wait(self.settings.reaper_interval_s):
+            try:
+                ids = self.store.reap_stale(
+                    stale_after_s=self.settings.stale_after_s, max_attempts=self.settings.max_attempts
+                )
+                for job_id in ids:
+                    logger.warning("job %s: its worker stopped answering; sending it again", job_id)
+                    self.submit(job_id)
+            except Exception:
+                logger.warning("reaper pass failed", exc_info=True)
+
+    def stop(self) -> None:
+        """Stop the reaper and close broker connections."""
+        self._stopping.set()
+        if self._reaper is not None:
+            self._reaper.join(timeout=5)
+        self.app.close()
+
+    def submit(self, job_id: str) -> None:
+        """Send the job as a Celery task."""
+        self.app.send_task(TASK_NAME, args=[job_id], queue=self.settings.celery_queue)
+
+    def healthy(self) -> bool:
+        """True when the broker answers."""
+        try:
+            with self.app.connection_for_write() as conn:
+                conn.ensure_connection(max_retries=1, timeout=2)
+            return True
+        except Exception:
+            return False

@@ -1,0 +1,90 @@
+"""The architecture: no import cycles, the layers' rules at run time, the error table complete."""
+
+from __future__ import annotations
+
+import inspect
+import json
+import subprocess
+import sys
+
+import grimp
+import pydantic
+import pytest
+
+import geo.errors
+import planner.errors
+from service.problems import ERROR_TABLE, problem_for_exception, table_entry
+
+PACKAGES = ("planner", "geo", "service", "ergosar")
+
+
+def test_no_import_cycles_between_modules_even_through_function_local_imports() -> None:
+    # grimp sees every import statement, inside functions too; only `if TYPE_CHECKING:` blocks are left out
+    graph = grimp.build_graph(*PACKAGES, exclude_type_checking_imports=True, cache_dir=None)
+    cycles = []
+    for importer in sorted(graph.modules):
+        for imported in graph.find_modules_directly_imported_by(importer):
+            back = graph.find_shortest_chain(importer=imported, imported=importer)
+            if back is not None:
+                cycles.append(" -> ".join((importer, *back)))
+    assert not cycles, "import cycles:\n" + "\n".join(cycles)
+
+
+def _imported_after(code: str) -> set[str]:
+    out = subprocess.run(
+        [sys.executable, "-c", code + "; import json, sys; print(json.dumps(sorted(sys.modules)))"],
+        capture_output=True, text=True, check=True, timeout=120,
+    )  # fmt: skip
+    return set(json.loads(out.stdout.strip().splitlines()[-1]))
+
+
+def test_the_http_service_imports_no_plotting() -> None:
+    mods = _imported_after("from service.app import create_app; create_app().openapi()")
+    assert "fastapi" in mods
+    assert not {m for m in mods if m.split(".")[0] == "matplotlib"}
+
+
+def test_worker_processes_import_no_web_framework() -> None:
+    mods = _imported_after(
+        "import service.workers.local, service.workers.celery_app, service.jobs.run; "
+        "from service.workers.runtime import preload; preload()"
+    )
+    assert "service.jobs.run" in mods and "planner" in mods
+    assert not {m for m in mods if m.split(".")[0] in ("fastapi", "starlette", "uvicorn")}
+
+
+def _public_error_classes() -> list[type[BaseException]]:
+    out = []
+    for module in (geo.errors, planner.errors):
+        for _, cls in inspect.getmembers(module, inspect.isclass):
+            if issubclass(cls, Exception) and cls.__module__ == module.__name__:
+                out.append(cls)
+    return out
+
+
+@pytest.mark.parametrize("cls", _public_error_classes(), ids=lambda c: c.__qualname__)
+def test_every_error_class_of_the_layers_is_in_the_table_itself(cls: type[BaseException]) -> None:
+    # keyed by class: a renamed class fails here (and at import), never silently becomes a 500
+    assert cls in ERROR_TABLE, f"{cls.__module__}.{cls.__qualname__} has no entry in service.problems.ERROR_TABLE"
+
+
+def test_table_entries_are_classes_with_a_status_and_type() -> None:
+    for cls, (status, type_, title) in ERROR_TABLE.items():
+        assert isinstance(cls, type) and issubclass(cls, BaseException)
+        assert 400 <= status < 600 and type_ and title
+
+
+def test_subclasses_take_their_nearest_entry_and_input_errors_are_4xx() -> None:
+    class ZoneTrouble(geo.errors.InvalidGeometryError):
+        pass
+
+    found = table_entry(ZoneTrouble("bad ring"))
+    assert found is not None and found[0] is geo.errors.InvalidGeometryError
+    problem = problem_for_exception(ZoneTrouble("bad ring"))
+    assert problem.status == 422 and problem.detail == "bad ring"
+    try:
+        pydantic.TypeAdapter(int).validate_python("x")
+    except pydantic.ValidationError as exc:
+        assert problem_for_exception(exc).status == 422
+    assert problem_for_exception(RuntimeError("secret path /etc")).status == 500
+    assert "/etc" not in problem_for_exception(RuntimeError("secret path /etc")).detail

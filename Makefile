@@ -41,13 +41,14 @@ test-container: install
 	ERGOSAR_TEST_CONTAINER=1 $(PY) -m pytest -m container tests/service/test_container.py
 
 lint: install
-	$(VENV)/bin/ruff check planner geo service tests benchmarks
-	$(VENV)/bin/ruff format --check planner geo service tests benchmarks
+	$(VENV)/bin/ruff check planner geo service ergosar tests benchmarks
+	$(VENV)/bin/ruff format --check planner geo service ergosar tests benchmarks
 	$(VENV)/bin/mypy
+	$(VENV)/bin/lint-imports
 
 format: install
-	$(VENV)/bin/ruff format planner geo service tests benchmarks
-	$(VENV)/bin/ruff check --fix planner geo service tests benchmarks
+	$(VENV)/bin/ruff format planner geo service ergosar tests benchmarks
+	$(VENV)/bin/ruff check --fix planner geo service ergosar tests benchmarks
 
 # the whole set within ~15 minutes on 2 cores: the planner benchmark in its quick form
 bench: install
@@ -72,7 +73,7 @@ bench-experiment: install
 	$(PY) benchmarks/bench_experiment.py --out bench-results/experiment
 
 openapi: install
-	$(PY) -m service.openapi_export openapi/openapi.json
+	$(VENV)/bin/ergosar openapi openapi/openapi.json
 
 clean:
 	rm -rf $(VENV) bench-results .pytest_cache .ruff_cache .mypy_cache

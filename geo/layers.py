@@ -187,7 +187,8 @@ class PlanLayers:
     def metres(self, xy: npt.ArrayLike) -> npt.NDArray[np.float64]:
         """Working-CRS coordinates -> metres from the lower-left corner (x east, y north)."""
         a = np.asarray(xy, dtype=np.float64)
-        return (a - np.asarray(self.bounds[:2])) * self.unit_m
+        out: npt.NDArray[np.float64] = (a - np.asarray(self.bounds[:2], dtype=np.float64)) * self.unit_m
+        return out
 
     def bounds_wgs84(self) -> tuple[float, float, float, float]:
         """``(west, south, east, north)`` of the domain in WGS84 (densified edges)."""

@@ -101,7 +101,9 @@ def draw(result: Path, out: Path, *, results_file: Path | None = None, dpi: int 
                 continue
             rings = [np.asarray(part.exterior.coords)] + [np.asarray(r.coords) for r in part.interiors]
             verts = np.concatenate(rings)
-            codes = np.concatenate([[MplPath.MOVETO] + [MplPath.LINETO] * (len(r) - 2) + [MplPath.CLOSEPOLY] for r in rings])
+            codes = np.concatenate(
+                [[MplPath.MOVETO] + [MplPath.LINETO] * (len(r) - 2) + [MplPath.CLOSEPOLY] for r in rings]
+            )
             ax.add_patch(PathPatch(MplPath(verts, codes), **kw))
 
     for f in layers.site.get("information_map_footprint", []):
@@ -127,7 +129,10 @@ def draw(result: Path, out: Path, *, results_file: Path | None = None, dpi: int 
             if np.allclose(xy[i], xy[i + 1]):
                 continue
             ax.annotate(
-                "", xy=xy[i + 1], xytext=xy[i], arrowprops={"arrowstyle": "-|>", "color": c, "lw": 1.2, "mutation_scale": 12}
+                "",
+                xy=xy[i + 1],
+                xytext=xy[i],
+                arrowprops={"arrowstyle": "-|>", "color": c, "lw": 1.2, "mutation_scale": 12},
             )
         ax.plot(*xy[0], "o", ms=9, mfc="white", mec=c, mew=2.5, zorder=5)
     ax.set_aspect("equal")

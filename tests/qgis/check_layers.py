@@ -58,7 +58,9 @@ def main(job_dir, orthomosaic):
                 g.transform(tf)
                 inside.append(r.extent().contains(g.boundingBox()))
             report["trajectories_inside_mosaic"] = inside
-            wgs = QgsCoordinateTransform(trajectories.crs(), QgsCoordinateReferenceSystem("EPSG:4326"), QgsProject.instance())
+            wgs = QgsCoordinateTransform(
+                trajectories.crs(), QgsCoordinateReferenceSystem("EPSG:4326"), QgsProject.instance()
+            )
             ext = wgs.transformBoundingBox(trajectories.extent())
             report["trajectories_extent_wgs84"] = [ext.xMinimum(), ext.yMinimum(), ext.xMaximum(), ext.yMaximum()]
     app.exitQgis()

@@ -90,7 +90,7 @@ def draw(result: Path, out: Path, *, results_file: Path | None = None, dpi: int 
     info = _information_map(folder)
     if info is not None:
         grid, extent = info
-        ax.imshow(np.ma.masked_less_equal(grid, 0), extent=extent, cmap="inferno", alpha=0.75, origin="upper")
+        ax.imshow(np.ma.masked_less_equal(grid, 0), extent=extent, cmap="inferno", alpha=0.55, origin="upper")
 
     def patch(geom: Any, **kw: Any) -> None:
         for part in shapely.get_parts(geom):
@@ -126,14 +126,11 @@ def draw(result: Path, out: Path, *, results_file: Path | None = None, dpi: int 
         n = len(xy)
         for k in range(1, min(10, n - 1) + 1):
             i = min(n - 2, k * (n - 1) // (min(10, n - 1) + 1))
-            if np.allclose(xy[i], xy[i + 1]):
+            j = min(n - 1, i + 3)
+            if float(np.hypot(*(xy[j] - xy[i]))) < 1e-6:  # standing still: no direction
                 continue
-            ax.annotate(
-                "",
-                xy=xy[i + 1],
-                xytext=xy[i],
-                arrowprops={"arrowstyle": "-|>", "color": c, "lw": 1.2, "mutation_scale": 12},
-            )
+            arrow = {"arrowstyle": "-|>", "color": c, "lw": 1.2, "mutation_scale": 14, "shrinkA": 0, "shrinkB": 0}
+            ax.annotate("", xy=xy[j], xytext=xy[i], arrowprops=arrow, zorder=4)
         ax.plot(*xy[0], "o", ms=9, mfc="white", mec=c, mew=2.5, zorder=5)
     ax.set_aspect("equal")
     ax.set_xlabel(f"easting ({layers.crs})")

@@ -8,7 +8,7 @@ export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: viewer-assets install run test test-container lint format pytest bench bench-planner bench-geo bench-service bench-experiment openapi clean
+.PHONY: viewer-assets install run test test-container test-qgis lint format pytest bench bench-planner bench-geo bench-service bench-experiment openapi clean
 
 install: $(VENV)/.installed
 
@@ -39,6 +39,13 @@ pytest: install
 # builds the image with podman from a local Debian base (see ../shared/docs/container-testing.md)
 test-container: install
 	ERGOSAR_TEST_CONTAINER=1 $(PY) -m pytest -m container tests/service/test_container.py
+
+# opt-in, like test-container: Debian's QGIS 3 (python3-qgis, installed when missing: minutes) loads a real
+# job's GeoJSON, GeoPackage layers and information map, run by the system Python headless
+test-qgis: install
+	test -f /usr/lib/python3/dist-packages/qgis/core/__init__.py || { apt-get update -q && \
+	  DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends python3-qgis; }
+	$(PY) -m pytest -m qgis tests/qgis -s
 
 lint: install
 	$(VENV)/bin/ruff check planner geo service ergosar tests benchmarks

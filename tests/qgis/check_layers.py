@@ -63,8 +63,11 @@ def main(job_dir, orthomosaic):
             )
             ext = wgs.transformBoundingBox(trajectories.extent())
             report["trajectories_extent_wgs84"] = [ext.xMinimum(), ext.yMinimum(), ext.xMaximum(), ext.yMaximum()]
-    app.exitQgis()
-    print(json.dumps(report))
+    print(json.dumps(report), flush=True)
+    # QgsApplication.exitQgis() crashes headless QGIS 3.22 now and then (a known tear-down bug): the report
+    # is out, so leave without it
+    sys.stderr.flush()
+    os._exit(0)
 
 
 if __name__ == "__main__":

@@ -152,6 +152,7 @@ def peak_rss_mb() -> float:
 def worker(args: argparse.Namespace) -> int:
     """Run one ``ergosar prepare`` in this process and print its time and peak RSS as JSON."""
     sys.path.insert(0, str(ROOT))
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
     t_import = time.perf_counter()
     import geo  # noqa: F401  (imports are timed apart: "process s" includes them)
     import planner  # noqa: F401
@@ -254,10 +255,19 @@ def main() -> int:
         f"\n3-band uint8 GeoTIFFs, 512 px deflate tiles, nodata corners, 2 km x 2 km of ground; {os.cpu_count()} CPUs; "
         f"inputs generated or reused from the cache in {gen_s:.0f} s ({cache}).\n"
     )
-    text = "# ergosar prepare benchmark\n\n" + head + body + note
+    met = all(r[-1] != "NO" for r in rows)
+    verdict = (
+        "\nTargets (the 20,000^2 mosaic with 10,000 buildings at grid 256: prepare < 10 s, peak RSS < 500 MB): "
+        + ("met." if met else "MISSED (see the rows marked NO).")
+        + "\n"
+    )
+    text = "## Geo: `ergosar prepare` on large mosaics\n\n" + head + body + note + verdict
     print(text)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(text)
+    from report import write_section
+
+    write_section("geo", text, command="make bench-geo")
     return 0
 
 

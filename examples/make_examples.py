@@ -14,10 +14,10 @@ from typing import Any
 import numpy as np
 import rasterio
 import shapely
-from affine import Affine
 from shapely.geometry import mapping, shape
 
 from geo.georef import transform_xy
+from geo.io import write_canvas
 
 ROOT = Path(__file__).resolve().parents[1]
 REAL = ROOT.parent / "shared" / "data" / "real"
@@ -173,22 +173,9 @@ def lahaina() -> None:
     res = 10.0
     left, bottom = np.floor(xy[0] / res) * res - 50
     right, top = np.ceil(xy[1] / res) * res + 50
-    w, h = int((right - left) / res), int((top - bottom) / res)
     out = EX / "lahaina" / "canvas.tif"
     out.parent.mkdir(parents=True, exist_ok=True)
-    with rasterio.open(
-        out,
-        "w",
-        driver="GTiff",
-        width=w,
-        height=h,
-        count=1,
-        dtype="uint8",
-        crs="EPSG:32604",
-        transform=Affine(res, 0.0, left, 0.0, -res, top),
-        compress="deflate",
-    ) as dst:
-        dst.write(np.full((1, h, w), 128, dtype=np.uint8))
+    write_canvas(out, (float(left), float(bottom), float(right), float(top)), "EPSG:32604", res, value=128)
     centre = shapely.box(*ll.ravel()).centroid
     zone = shapely.Point(centre.x, centre.y).buffer(0.0015, 4)
     coast = shapely.box(ll[0, 0] + 0.001, ll[0, 1] + 0.001, ll[0, 0] + 0.004, ll[0, 1] + 0.004)

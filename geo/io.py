@@ -455,6 +455,42 @@ def read_valid_mask(
     return info, mask.astype(np.uint8), transform
 
 
+def write_canvas(
+    path: str | os.PathLike[str],
+    bounds: tuple[float, float, float, float],
+    crs: str,
+    pixel_m: float,
+    *,
+    value: int = 255,
+) -> Path:
+    """Write a blank single-band uint8 GeoTIFF covering ``bounds`` (left, bottom, right, top in ``crs``).
+
+    For sites that have labels but no imagery (the Lahaina damage labels): every pixel is ``value`` and
+    valid. North-up, pixel size ``pixel_m`` CRS units; the right and top edges are rounded up to whole
+    pixels. Returns the path.
+    """
+    left, bottom, right, top = bounds
+    width, height = math.ceil((right - left) / pixel_m), math.ceil((top - bottom) / pixel_m)
+    out = Path(path)
+    with (
+        gdal_env(),
+        rasterio.open(
+            out,
+            "w",
+            driver="GTiff",
+            width=width,
+            height=height,
+            count=1,
+            dtype="uint8",
+            crs=crs,
+            transform=Affine(pixel_m, 0.0, left, 0.0, -pixel_m, top),  # pixel (col, row) -> CRS
+            compress="deflate",
+        ) as dst,
+    ):
+        dst.write(np.full((1, height, width), value, dtype=np.uint8))
+    return out
+
+
 def write_information_map(path: str | os.PathLike[str], grid: npt.ArrayLike, georef: Georeference) -> Path:
     """Write a planner grid (row 0 south) as a float32 single-band GeoTIFF in the working CRS.
 

@@ -93,12 +93,10 @@ def lahaina_canvas(labels: Path, out_dir: Path, pixel_m: float = 5.0, margin_m: 
     It takes milliseconds, so it is written anew for every suite build (into a temporary directory) rather
     than cached between runs.
     """
-    import numpy as np
     import pyproj
-    import rasterio
-    from affine import Affine
 
-    path = out_dir / f"lahaina_canvas_{pixel_m:g}m.tif"
+    from geo.io import write_canvas
+
     doc = json.loads(labels.read_text())
     t = pyproj.Transformer.from_crs("OGC:CRS84", "EPSG:32604", always_xy=True)
     xs: list[float] = []
@@ -115,22 +113,8 @@ def lahaina_canvas(labels: Path, out_dir: Path, pixel_m: float = 5.0, margin_m: 
 
     for f in doc["features"]:
         walk(f["geometry"]["coordinates"])
-    x0, x1 = min(xs) - margin_m, max(xs) + margin_m
-    y0, y1 = min(ys) - margin_m, max(ys) + margin_m
-    w, h = math.ceil((x1 - x0) / pixel_m), math.ceil((y1 - y0) / pixel_m)
-    with rasterio.open(
-        path,
-        "w",
-        driver="GTiff",
-        width=w,
-        height=h,
-        count=1,
-        dtype="uint8",
-        crs="EPSG:32604",
-        transform=Affine(pixel_m, 0.0, x0, 0.0, -pixel_m, y1),  # north-up: pixel -> CRS
-    ) as ds:
-        ds.write(np.full((1, h, w), 255, dtype=np.uint8))
-    return path
+    bounds = (min(xs) - margin_m, min(ys) - margin_m, max(xs) + margin_m, max(ys) + margin_m)
+    return write_canvas(out_dir / f"lahaina_canvas_{pixel_m:g}m.tif", bounds, "EPSG:32604", pixel_m)
 
 
 def site_inputs(site: str, data: Path, work_dir: Path) -> tuple[Path, dict[str, Any] | None, dict[str, Any]]:

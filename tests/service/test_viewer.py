@@ -385,3 +385,15 @@ def test_docs_render_offline(server: Server, browser_page: tuple[Any, dict[str, 
     assert seen["foreign"] == [], seen["foreign"]
     assert seen["console"] == [], seen["console"]
     assert any("/static/vendor/swagger-ui/swagger-ui-bundle.js" in u for u in seen["requests"])
+
+
+def test_accept_negotiation_keeps_json_unless_an_export_is_preferred() -> None:
+    from service.api.results import negotiate_format
+
+    assert negotiate_format(None, None) is None
+    assert negotiate_format(None, "text/html,application/xhtml+xml,application/xml;q=0.9,*/*;q=0.8") is None
+    assert negotiate_format(None, "application/json;q=0.5, application/geo+json") == "geojson"
+    assert negotiate_format(None, "application/json, application/gpx+xml;q=0.9") is None
+    assert negotiate_format(None, "application/geopackage+sqlite3;q=0") is None
+    assert negotiate_format("KML", "application/json") == "kml"  # f wins, case-insensitive
+    assert negotiate_format("json", "application/geo+json") is None

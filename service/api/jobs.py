@@ -19,6 +19,8 @@ PROBLEMS: dict[int | str, dict[str, Any]] = {
     404: {"model": ProblemDetails, "description": "no such job"},
 }
 RESULTS_REL = "http://www.opengis.net/def/rel/ogc/1.0/results"
+VIEW_REL = "alternate"
+"""Relation of the link to a plan's map viewer (``text/html``)."""
 
 
 def status_info(request: Request, job: JobRecord) -> StatusInfo:
@@ -26,6 +28,8 @@ def status_info(request: Request, job: JobRecord) -> StatusInfo:
     links = [link(request, f"/jobs/{job.id}", "self", title="status")]
     if job.status == SUCCESSFUL:
         links.append(link(request, f"/jobs/{job.id}/results", RESULTS_REL, title="results"))
+        if job.process_id == "plan-search":
+            links.append(link(request, f"/jobs/{job.id}/view", VIEW_REL, "text/html", title="map viewer"))
     return StatusInfo(
         jobID=job.id,
         processID=job.process_id,

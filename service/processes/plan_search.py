@@ -9,6 +9,7 @@ from pydantic import ValidationError
 from service.problems import PLANNING_FAILED, ServiceError, invalid_input
 from service.processes.base import Process, ProcessContext, RasterLookup, feature_collection_schema, to_jsonable
 from service.processes.inputs import PlanSearchInputs
+from service.processes.outputs import write_plan_outputs
 from service.processes.scene import (
     GEOTIFF,
     INFORMATION_MAP_FILE,
@@ -91,7 +92,7 @@ def work(ctx: ProcessContext, inputs: PlanSearchInputs) -> dict[str, Any]:
     ctx.progress(0.96, "georeferencing the trajectories")
     out = geo.plan_to_geojson(scene, spec, result)
     width, height = scene.domain
-    return {
+    results: dict[str, Any] = {
         "trajectories": to_jsonable(out["trajectories"]),
         "starts": to_jsonable(out["starts"]),
         "metrics": {
@@ -112,6 +113,18 @@ def work(ctx: ProcessContext, inputs: PlanSearchInputs) -> dict[str, Any]:
         "artifacts": {"information_map": INFORMATION_MAP_FILE},
         "_message": f"{result.status}: ergodic metric {float(result.ergodic_metric):.4g}; " + report_message(scene),
     }
+    ctx.progress(0.97, "writing the exports and the viewer's layers")
+    results["artifacts"] |= write_plan_outputs(
+        ctx.output_dir(),
+        scene,
+        spec,
+        result,
+        team=[t.model_dump(exclude_none=True) for t in inputs.team],
+        orthomosaic=ctx.raster_path(inputs.orthomosaic.raster_id),
+        results=results,
+        title=f"{inputs.method} plan, {sum(t.count for t in inputs.team)} robots",
+    )
+    return results
 
 
 PLAN_SEARCH: Process[PlanSearchInputs] = Process(

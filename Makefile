@@ -8,7 +8,7 @@ export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: install run test test-container lint format pytest bench bench-planner bench-geo bench-service bench-experiment openapi clean
+.PHONY: viewer-assets install run test test-container test-qgis lint format pytest bench bench-planner bench-geo bench-service bench-experiment openapi clean
 
 install: $(VENV)/.installed
 
@@ -17,6 +17,16 @@ $(VENV)/.installed: pyproject.toml
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[dev]'
 	touch $@
+
+# the viewer's and /docs' front-end assets: Leaflet and swagger-ui-dist from the npm registry (package-lock.json),
+# copied with src/ into service/api/viewer/static/ (gitignored, served at /static); a no-op when up to date
+VIEWER := service/api/viewer
+install: viewer-assets
+viewer-assets: $(VIEWER)/static/.built
+$(VIEWER)/node_modules/.package-lock.json: $(VIEWER)/package-lock.json
+	cd $(VIEWER) && npm ci --ignore-scripts --no-audit --no-fund --loglevel=error
+$(VIEWER)/static/.built: $(VIEWER)/node_modules/.package-lock.json $(VIEWER)/build.mjs $(wildcard $(VIEWER)/src/*)
+	node $(VIEWER)/build.mjs
 
 run: install
 	$(VENV)/bin/ergosar serve --host $(HOST) --port $(PORT)
@@ -30,14 +40,22 @@ pytest: install
 test-container: install
 	ERGOSAR_TEST_CONTAINER=1 $(PY) -m pytest -m container tests/service/test_container.py
 
+# opt-in, like test-container: Debian's QGIS 3 (python3-qgis, installed when missing: minutes) loads a real
+# job's GeoJSON, GeoPackage layers and information map, run by the system Python headless
+test-qgis: install
+	test -f /usr/lib/python3/dist-packages/qgis/core/__init__.py || { apt-get update -q && \
+	  DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends python3-qgis; }
+	$(PY) -m pytest -m qgis tests/qgis -s
+
 lint: install
-	$(VENV)/bin/ruff check planner geo service tests benchmarks
-	$(VENV)/bin/ruff format --check planner geo service tests benchmarks
+	$(VENV)/bin/ruff check planner geo service ergosar tests benchmarks
+	$(VENV)/bin/ruff format --check planner geo service ergosar tests benchmarks
 	$(VENV)/bin/mypy
+	$(VENV)/bin/lint-imports
 
 format: install
-	$(VENV)/bin/ruff format planner geo service tests benchmarks
-	$(VENV)/bin/ruff check --fix planner geo service tests benchmarks
+	$(VENV)/bin/ruff format planner geo service ergosar tests benchmarks
+	$(VENV)/bin/ruff check --fix planner geo service ergosar tests benchmarks
 
 # the whole set within ~15 minutes on 2 cores: the planner benchmark in its quick form
 bench: install
@@ -62,7 +80,7 @@ bench-experiment: install
 	$(PY) benchmarks/bench_experiment.py --out bench-results/experiment
 
 openapi: install
-	$(PY) -m service.openapi_export openapi/openapi.json
+	$(VENV)/bin/ergosar openapi openapi/openapi.json
 
 clean:
 	rm -rf $(VENV) bench-results .pytest_cache .ruff_cache .mypy_cache

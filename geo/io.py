@@ -17,7 +17,7 @@ import json
 import math
 import os
 import warnings
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -46,18 +46,22 @@ GDAL_CACHE_MB = 64
 _TIFF_MAGIC = (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+")
 
 
-def _configure_process_env() -> None:
-    """Set the GDAL hardening variables in the process environment (read when GDAL registers drivers)."""
+def configure_gdal() -> None:
+    """Harden and bound GDAL for this process: call once at start-up, before the first raster is opened.
+
+    Sets, in the process environment (GDAL reads them when it registers its drivers): ``GDAL_SKIP=VRT``
+    (a VRT renamed ``.tif`` cannot point GDAL at other files), ``GDAL_DISABLE_READDIR_ON_OPEN=EMPTY_DIR``
+    (no directory listings beside an upload) and, unless already set, ``GDAL_CACHEMAX`` to
+    :data:`GDAL_CACHE_MB` (a decimated read of a mosaic without overviews decodes every tile once, and
+    GDAL's default cache of 5% of RAM would keep them all). Importing :mod:`geo` changes nothing; every
+    open in :mod:`geo.io` also runs inside :func:`gdal_env` with the driver restricted to GTiff, so a
+    library user who never calls this is still protected, only without the cache bound.
+    """
     skip = os.environ.get("GDAL_SKIP", "")
     if "VRT" not in skip.split():
         os.environ["GDAL_SKIP"] = (skip + " VRT").strip()
     os.environ["GDAL_DISABLE_READDIR_ON_OPEN"] = "EMPTY_DIR"
-    # a bounded block cache: a decimated read of a mosaic without overviews decodes every tile once, and
-    # GDAL's default cache (5% of RAM) would keep them all
     os.environ.setdefault("GDAL_CACHEMAX", str(GDAL_CACHE_MB))
-
-
-_configure_process_env()
 
 
 @contextmanager
@@ -125,6 +129,37 @@ class RasterInfo:
         """JSON-ready form (tuples become lists)."""
         d = asdict(self)
         return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> RasterInfo:
+        """The inverse of :meth:`to_dict` (lists become tuples again)."""
+        res = d["resolution_m"]
+        return cls(
+            crs=str(d["crs"]),
+            bounds=_four(d["bounds"]),
+            bounds_wgs84=_four(d["bounds_wgs84"]),
+            width=int(d["width"]),
+            height=int(d["height"]),
+            bands=int(d["bands"]),
+            resolution_m=(float(res[0]), float(res[1])) if isinstance(res, list | tuple) else (float(res),) * 2,
+            dtype=str(d["dtype"]),
+            transform=(
+                float(d["transform"][0]),
+                float(d["transform"][1]),
+                float(d["transform"][2]),
+                float(d["transform"][3]),
+                float(d["transform"][4]),
+                float(d["transform"][5]),
+            ),
+            nodata=None if d.get("nodata") is None else float(d["nodata"]),
+            has_alpha=bool(d["has_alpha"]),
+            overviews=tuple(int(v) for v in d.get("overviews", ())),
+            is_geographic=bool(d["is_geographic"]),
+        )
+
+
+def _four(v: Any) -> tuple[float, float, float, float]:
+    return (float(v[0]), float(v[1]), float(v[2]), float(v[3]))
 
 
 def _checked_path(path: str | os.PathLike[str]) -> Path:
@@ -420,6 +455,42 @@ def read_valid_mask(
     return info, mask.astype(np.uint8), transform
 
 
+def write_canvas(
+    path: str | os.PathLike[str],
+    bounds: tuple[float, float, float, float],
+    crs: str,
+    pixel_m: float,
+    *,
+    value: int = 255,
+) -> Path:
+    """Write a blank single-band uint8 GeoTIFF covering ``bounds`` (left, bottom, right, top in ``crs``).
+
+    For sites that have labels but no imagery (the Lahaina damage labels): every pixel is ``value`` and
+    valid. North-up, pixel size ``pixel_m`` CRS units; the right and top edges are rounded up to whole
+    pixels. Returns the path.
+    """
+    left, bottom, right, top = bounds
+    width, height = math.ceil((right - left) / pixel_m), math.ceil((top - bottom) / pixel_m)
+    out = Path(path)
+    with (
+        gdal_env(),
+        rasterio.open(
+            out,
+            "w",
+            driver="GTiff",
+            width=width,
+            height=height,
+            count=1,
+            dtype="uint8",
+            crs=crs,
+            transform=Affine(pixel_m, 0.0, left, 0.0, -pixel_m, top),  # pixel (col, row) -> CRS
+            compress="deflate",
+        ) as dst,
+    ):
+        dst.write(np.full((1, height, width), value, dtype=np.uint8))
+    return out
+
+
 def write_information_map(path: str | os.PathLike[str], grid: npt.ArrayLike, georef: Georeference) -> Path:
     """Write a planner grid (row 0 south) as a float32 single-band GeoTIFF in the working CRS.
 
@@ -511,6 +582,8 @@ def write_geopackage(path: str | os.PathLike[str], layers: dict[str, dict[str, A
             geometry_type=layer["geometry_type"],
             crs=layer["crs"],
             append=i > 0,
+            # GeoPackage 1.2: read without warnings by the GDAL of older QGIS releases (Debian's 3.22)
+            dataset_options={"VERSION": "1.2"} if i == 0 else None,
         )
     return out
 
@@ -520,3 +593,61 @@ def write_text_file(path: str | os.PathLike[str], text: str) -> Path:
     out = Path(path)
     out.write_text(text, encoding="utf-8")
     return out
+
+
+def write_bytes_file(path: str | os.PathLike[str], data: bytes) -> Path:
+    """Write bytes (a zip, a PNG, ...)."""
+    out = Path(path)
+    out.write_bytes(data)
+    return out
+
+
+def read_preview(
+    path: str | os.PathLike[str],
+    *,
+    max_side: int = 1024,
+    fill_value: float | None = None,
+    fill_tolerance: float = 0.0,
+    max_read_bytes: int | None = None,
+) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.bool_], Affine, str]:
+    """Read a GeoTIFF decimated to at most ``max_side`` pixels on its long side, as 8-bit colour.
+
+    Returns ``(rgb, valid, transform, crs)``: ``rgb`` ``(3, rows, cols)`` uint8 (one band is shown as grey;
+    bands that are not 8-bit are stretched from their 2nd to their 98th percentile), ``valid`` where there is
+    imagery (as :func:`read_valid_mask`), the affine of the decimated grid and the raster's CRS.
+
+    Raises
+    ------
+    RasterError
+        As :func:`read_valid_mask`.
+    """
+    p = _checked_path(path)
+    with open_geotiff(p) as ds:
+        info = _info_from_dataset(ds, p.name, None)
+        _check_blocks(ds, p.stat().st_size, p.name)
+        scale = min(1.0, float(max_side) / max(ds.width, ds.height))
+        rows, cols = max(1, round(ds.height * scale)), max(1, round(ds.width * scale))
+        budget = DEFAULT_MAX_READ_BYTES if max_read_bytes is None else int(max_read_bytes)
+        need = rows * cols * ds.count * np.dtype(ds.dtypes[0]).itemsize
+        if need > budget:
+            raise RasterError(f"a {rows} x {cols} preview of {p.name!r} needs {need} bytes, over {budget}")
+        transform = ds.transform @ Affine.scale(ds.width / cols, ds.height / rows)
+        interp = [ci.name for ci in ds.colorinterp]
+        colour = [i for i, name in enumerate(interp) if name != "alpha"] or [0]
+        try:
+            px = ds.read(out_shape=(ds.count, rows, cols), masked=False)
+            valid = _decimated_mask(ds, rows, cols, fill_value, fill_tolerance)
+        except RasterioError as exc:
+            raise RasterError(f"{p.name!r} has corrupt or truncated image data; re-export the GeoTIFF") from exc
+    bands = [px[i] for i in (colour[:3] if len(colour) >= 3 else colour[:1])]
+    out = []
+    for b in bands:
+        if b.dtype == np.uint8:
+            out.append(b)
+            continue
+        vals = b[valid & np.isfinite(b)] if valid.any() else b[np.isfinite(b)]
+        lo, hi = np.percentile(vals, [2, 98]) if vals.size else (0.0, 1.0)
+        span = float(hi - lo) or 1.0
+        out.append(np.clip((np.nan_to_num(b.astype(np.float64), nan=lo) - lo) / span * 255, 0, 255).astype(np.uint8))
+    rgb = np.stack(out * 3 if len(out) == 1 else out[:3])
+    return rgb, valid, transform, info.crs

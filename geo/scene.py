@@ -141,6 +141,9 @@ class Scene:
         What was read, repaired and dropped (JSON-ready).
     raster
         The orthomosaic's header.
+    damage_polygons, damage_classes
+        The damage polygons used (on the imagery, repaired), domain metres, and the class of each
+        (``None`` when no damage was given).
     """
 
     information_map: npt.NDArray[np.float64]
@@ -153,6 +156,8 @@ class Scene:
     report: dict[str, Any]
     raster: RasterInfo
     options: SceneOptions = field(default_factory=SceneOptions)
+    damage_polygons: Any = None
+    damage_classes: Any = None
 
     def candidates_for(self, robot_type: str) -> TypeCandidates:
         """The start set of ``robot_type``, building it from the zones if it was not precomputed.
@@ -195,12 +200,6 @@ class Scene:
     def write_information_map(self, path: str | os.PathLike[str]) -> str:
         """Write :attr:`information_map` as a float32 GeoTIFF in the working CRS; returns the path."""
         return str(io.write_information_map(path, self.information_map, self.georef))
-
-    def candidates_geojson(self) -> dict[str, Any]:
-        """The footprint, start regions, point candidates and sampled points as RFC 7946 GeoJSON."""
-        from geo.output import candidates_feature_collection
-
-        return candidates_feature_collection(self)
 
 
 def _planning_shape(width_m: float, height_m: float, grid: int, max_px: int) -> tuple[int, int]:
@@ -306,6 +305,7 @@ def build_scene(
     grid_tf = Affine(dx, 0.0, 0.0, 0.0, -dy, height_m)  # pixel (col, row) -> domain metres, row 0 north
     weights = opts.weights()
     damage_part = np.zeros((ny, nx), dtype=np.float64)
+    damage_used: tuple[Any, Any] = (None, None)
     if damage is not None:
         ds = read_damage(
             damage,
@@ -335,6 +335,7 @@ def build_scene(
                 "annotations belong to this orthomosaic and their CRS"
             )
         geoms, classes = geoms[inside], ds.classes[inside]
+        damage_used = (geoms, classes)
         for cls in DAMAGE_CLASSES:
             sel = classes == cls
             if not sel.any() or weights[cls] == 0:
@@ -374,6 +375,8 @@ def build_scene(
         report=report,
         raster=info,
         options=opts,
+        damage_polygons=damage_used[0],
+        damage_classes=damage_used[1],
     )
     cands, zrep = scene._build_candidates(names)
     scene.candidates = cands

@@ -13,7 +13,7 @@ from typing import Any
 import pytest
 from service_testkit import ORTHOPHOTO, REPO, TERMINAL, Server, base_env, scene_inputs, wait_until
 
-from service.openapi_export import openapi_document, render
+from ergosar.cli.openapi import openapi_document, render
 
 COMMITTED = REPO / "openapi" / "openapi.json"
 OPERATION_IDS = {
@@ -21,6 +21,7 @@ OPERATION_IDS = {
     "upload_raster", "get_raster", "delete_raster",
     "list_processes", "get_process", "execute_process",
     "list_jobs", "get_job", "dismiss_job", "get_job_results", "get_information_map",
+    "get_job_view", "get_job_view_data", "get_job_view_orthomosaic", "get_job_view_information_map",
 }  # fmt: skip
 
 

@@ -1,0 +1,175 @@
+"""The context a job's process runs in: progress, the cancel flag and a heartbeat that keeps the lease.
+
+:class:`JobContext` implements :class:`service.processes.base.ProcessContext`. Its heartbeat thread writes
+progress to the store and notices when the lease is lost (the job was dismissed or taken over).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import socket
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from service.jobs.artifacts import ArtifactStore
+from service.jobs.store import JobRecord, JobStore
+from service.settings import Settings
+
+if TYPE_CHECKING:
+    from planner import PlanProgress
+
+logger = logging.getLogger("ergosar.jobs")
+
+
+class JobCancelledError(Exception):
+    """The job was dismissed, taken over, or the worker is shutting down."""
+
+
+def worker_name() -> str:
+    """Return ``host:pid`` of this process (stored with a claimed job)."""
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+class JobContext:
+    """What a process sees while it runs: progress reporting and the cancel flag.
+
+    Parameters
+    ----------
+    job
+        The claimed job.
+    lease
+        The lease the claim returned.
+    store, artifacts, settings
+        Where to write.
+    hard_stop
+        When True, a job that ignores a dismissal for ``settings.cancel_grace_s`` ends this process
+        (``os._exit``): only for dedicated worker processes, whose supervisor starts a new one.
+    shutdown
+        Set when the worker is asked to stop; the job then gives its claim back.
+    """
+
+    def __init__(
+        self,
+        job: JobRecord,
+        lease: str,
+        store: JobStore,
+        artifacts: ArtifactStore,
+        settings: Settings,
+        *,
+        hard_stop: bool = False,
+        shutdown: threading.Event | None = None,
+    ) -> None:
+        self.job = job
+        self.lease = lease
+        self.store = store
+        self.artifacts = artifacts
+        self.settings = settings
+        self.hard_stop = hard_stop
+        self.shutdown = shutdown or threading.Event()
+        self.lost = threading.Event()
+        self._progress = 0
+        self._message = "running"
+        self._dirty = True
+        self._done = threading.Event()
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._beat_loop, name=f"heartbeat-{job.id[:8]}", daemon=True)
+
+    # -- used by processes (service.processes.base.ProcessContext) -------------------------------------
+    @property
+    def attempts(self) -> int:
+        """How many times this job has been started (1 on the first run)."""
+        return self.job.attempts
+
+    def raster_path(self, raster_id: str) -> Path:
+        """Path of an uploaded raster."""
+        return self.artifacts.raster_path(raster_id)
+
+    def output_dir(self) -> Path:
+        """The job's output directory (created)."""
+        return self.artifacts.job_dir(self.job.id, create=True)
+
+    @property
+    def cancelled(self) -> bool:
+        """True when the job should stop now."""
+        return self.lost.is_set() or self.shutdown.is_set()
+
+    def check(self) -> None:
+        """Raise :class:`JobCancelledError` when the job should stop."""
+        if self.cancelled:
+            raise JobCancelledError("the job was dismissed or its worker is stopping")
+
+    def progress(self, fraction: float, message: str | None = None) -> None:
+        """Report progress (``fraction`` 0..1, never going back) and an optional message."""
+        pct = max(0, min(99, int(round(100 * fraction))))
+        with self._lock:
+            if pct > self._progress:
+                self._progress = pct
+                self._dirty = True
+            if message and message != self._message:
+                self._message = message
+                self._dirty = True
+        self.check()
+
+    def planner_callback(self, lo: float, hi: float, label: str = "planning") -> Callable[[PlanProgress], None]:
+        """Return a planner callback mapping progress into ``[lo, hi]``; it raises StopIteration to cancel."""
+
+        def _cb(p: PlanProgress) -> None:
+            frac = float(p.fraction or 0.0)
+            msg = f"{label}: {p.stage}" if p.stage else label
+            if p.metric is not None:
+                msg += f" (objective {p.metric:.4g})"
+            try:
+                self.progress(lo + (hi - lo) * min(max(frac, 0.0), 1.0), msg)
+            except JobCancelledError as exc:
+                raise StopIteration from exc
+
+        return _cb
+
+    # -- heartbeat --------------------------------------------------------------------------------------
+    def start(self) -> None:
+        """Start the heartbeat thread."""
+        self._thread.start()
+
+    def stop(self) -> None:
+        """Stop the heartbeat thread."""
+        self._done.set()
+        self._thread.join(timeout=5)
+
+    def _beat_loop(self) -> None:
+        interval = self.settings.heartbeat_interval_s
+        tick = min(0.25, interval)
+        last = 0.0
+        lost_at: float | None = None
+        while not self._done.wait(tick):
+            now = time.monotonic()
+            if lost_at is not None:
+                if self.hard_stop and now - lost_at > self.settings.cancel_grace_s:
+                    logger.warning(
+                        "job %s ignored its dismissal for %.1f s: ending the worker",
+                        self.job.id,
+                        now - lost_at,
+                    )
+                    os._exit(3)
+                continue
+            with self._lock:
+                dirty = self._dirty
+                progress, message = self._progress, self._message
+                self._dirty = False
+            if not dirty and now - last < interval:
+                continue
+            try:
+                ok = self.store.beat(self.job.id, self.lease, progress=progress, message=message)
+            except Exception:  # a database hiccup: try again on the next tick
+                logger.warning("heartbeat of job %s failed", self.job.id, exc_info=True)
+                with self._lock:
+                    self._dirty = True
+                continue
+            last = now
+            if not ok:
+                logger.info("job %s: lease lost (dismissed or taken over); stopping", self.job.id)
+                self.lost.set()
+                lost_at = now

@@ -110,7 +110,7 @@ def lahaina_grid() -> tuple[tuple[tuple[float, ...], ...], float]:
         weight[j0:j1, i0:i1] += w * area / (CELL * CELL)
     background = np.full((ny, nx), 1.0)
     grid = 0.75 * background / background.sum() + 0.25 * weight / weight.sum()
-    share = float(0.25)
+    share = 0.25
     return tuple(tuple(float(v) for v in row) for row in np.round(grid, 12)), share
 
 

@@ -14,6 +14,9 @@ What a response team would fly without an optimiser, and what the optimised plan
   follow it by pure pursuit with every turn within ``max_curvature`` (lanes kept ``2 / max_curvature`` in
   from the domain's edges so the turns stay inside);
 - the orientation of the lanes (along x or along y) is the one the detection model ranks better.
+
+:func:`tour_paths` (greedy tours through the map's mass peaks) and :func:`sweep_paths` also give the
+optimiser two of its initial paths.
 """
 
 from __future__ import annotations
@@ -224,6 +227,92 @@ def sweep_paths(
             best = (j, paths)
     assert best is not None
     return best[1]
+
+
+def tour_paths(problem: Problem, robots: Sequence[int], starts: Array, *, n_peaks: int = 80) -> list[Array]:
+    """Greedy tours through the map's mass peaks, one per robot, at full speed from ``starts``.
+
+    The map is blurred at each type's sensor radius (the mass one pass would see); its local maxima are the
+    waypoints. Types go widest sweep first; each robot in turn takes the waypoint with the best ratio of
+    unseen mass to distance that its remaining path length still reaches, and the mass within its radius is
+    then discounted by its detection probability. A path that runs out of waypoints holds its last one.
+    """
+    from scipy.ndimage import gaussian_filter, maximum_filter
+
+    starts = np.asarray(starts, dtype=np.float64).reshape(-1, 2)
+    w, h = problem.basis.width, problem.basis.height
+    g = np.asarray(problem.grid, dtype=np.float64)
+    ny, nx = g.shape
+    cw, ch = w / nx, h / ny
+    xs = (np.arange(nx) + 0.5) * cw
+    ys = (np.arange(ny) + 0.5) * ch
+    remaining = g / g.sum()
+    order = sorted(
+        range(len(robots)),
+        key=lambda i: (
+            -problem.types[problem.robot_type[robots[i]]].step * problem.types[problem.robot_type[robots[i]]].radius,
+            i,
+        ),
+    )
+    route: dict[int, list[Array]] = {i: [starts[i]] for i in range(len(robots))}
+    budget = {
+        i: (problem.horizon_steps - 1) * problem.types[problem.robot_type[robots[i]]].step for i in range(len(robots))
+    }
+    by_type: dict[int, list[int]] = {}
+    for i in order:
+        by_type.setdefault(problem.robot_type[robots[i]], []).append(i)
+    for ti, mine in by_type.items():
+        t = problem.types[ti]
+        sig = (0.5 * t.radius / cw, 0.5 * t.radius / ch)
+        X, Y = np.meshgrid(xs, ys)
+        active = True
+        while active:
+            active = False
+            for i in mine:
+                blurred = gaussian_filter(remaining, sig, mode="constant")
+                peaks = (
+                    blurred
+                    == maximum_filter(blurred, size=(max(3, int(2 * t.radius / ch)), max(3, int(2 * t.radius / cw))))
+                ) & (blurred > 0)
+                jj, ii = np.nonzero(peaks)
+                if jj.size == 0:
+                    continue
+                val = blurred[jj, ii]
+                top = np.argsort(-val)[:n_peaks]
+                pts = np.stack([xs[ii[top]], ys[jj[top]]], axis=1)
+                here = route[i][-1]
+                dist = np.linalg.norm(pts - here, axis=1)
+                ok = (dist <= budget[i]) & (dist > 0.5 * t.radius)
+                if not ok.any():
+                    continue
+                score = np.where(ok, val[top] / (dist + 2.0 * t.radius), -np.inf)
+                k = int(np.argmax(score))
+                route[i].append(pts[k])
+                budget[i] -= float(dist[k])
+                # what the leg's sensor sees: the segment's neighbourhood, discounted by the detection prob
+                a, b = here, pts[k]
+                ab = b - a
+                tt = np.clip(((X - a[0]) * ab[0] + (Y - a[1]) * ab[1]) / max(float(ab @ ab), 1e-300), 0.0, 1.0)
+                d2 = (X - a[0] - tt * ab[0]) ** 2 + (Y - a[1] - tt * ab[1]) ** 2
+                remaining = np.where(d2 <= t.radius * t.radius, remaining * (1.0 - t.detection_prob), remaining)
+                active = True
+    out = []
+    for i, r in enumerate(robots):
+        poly = np.array(route[i])
+        t = problem.types[problem.robot_type[r]]
+        n = problem.horizon_steps
+        if len(poly) < 2:
+            out.append(np.repeat(starts[i][None, :], n, axis=0))
+        elif t.motion == "diff_drive":
+            # keep driving past the last waypoint: back along the route
+            poly = np.concatenate([poly, poly[::-1][1:], poly[1:]])
+            m = 2.0 / t.curvature
+            poly = np.clip(poly, [m, m], [w - m, h - m])
+            poly[0] = starts[i]
+            out.append(_follow_diff_drive(poly, t.step, t.curvature, n))
+        else:
+            out.append(_follow_integrator(poly, t.step, n))
+    return out
 
 
 def plan_lawnmower(

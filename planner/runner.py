@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner.checks import problem_objective, score_paths
-from planner.lawnmower import sweep_paths
+from planner.lawnmower import sweep_paths, tour_paths
 from planner.objective import BoundaryTerm, ErgodicTerm, Objective, PrefixErgodicTerm, Term
 from planner.problem import Problem
 from planner.result import PlanProgress
@@ -360,11 +360,14 @@ class Runner:
 
     def _initial_params(self, job: Job, prog: Program, kind: str) -> list[Array]:
         """Initial controls of every block for one kind of initial path."""
-        if kind == "sweep":
+        if kind in ("sweep", "tour"):
             seats = [s for ti in sorted(job.by_type) for s in job.by_type[ti]]
             robots = [s.robot for s in seats]
             starts = np.array([s.point for s in seats])
-            paths = sweep_paths(self.p, robots, starts)
+            if kind == "tour":
+                paths = tour_paths(self.p, robots, starts)
+            else:
+                paths = sweep_paths(self.p, robots, starts)
             out = []
             o = 0
             for b in job.blocks:
@@ -560,7 +563,7 @@ def controls_from_positions(block: Block, xy: Array, m: int, factor: int) -> Arr
     d = block.step * factor
     if block.motion == "integrator":
         norm = np.linalg.norm(u, axis=2, keepdims=True)
-        cap = 0.95 * d
+        cap = 0.99 * d
         u = np.where(norm > cap, u * (cap / np.maximum(norm, 1e-300)), u)
         q = np.sqrt(np.maximum(d * d - np.sum(u * u, axis=2, keepdims=True), 1e-300))
         r = u / q
@@ -574,7 +577,7 @@ def controls_from_positions(block: Block, xy: Array, m: int, factor: int) -> Arr
                 heading[i, s] = heading[i, s - 1]
     w = np.zeros((n, m))
     w[:, 1:] = np.angle(np.exp(1j * np.diff(heading, axis=1)))
-    frac = np.clip(v / d, 0.02, 0.98)
+    frac = np.clip(v / d, 0.02, 0.99)
     a = np.log(frac / (1.0 - frac))
     vv = d * frac
     ratio = np.clip(w / np.maximum(block.curvature * vv, 1e-300), -0.95, 0.95)

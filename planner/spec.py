@@ -23,14 +23,15 @@ Objective = Literal["ergodic", "detection"]
 protocol; ``detection`` the modelled expected time to first detection plus ``ergodic_weight`` times the
 ergodic metric (docs/planner.md)."""
 OBJECTIVES: tuple[str, ...] = get_args(Objective)
-InitialPath = Literal["random", "sweep", "prefix"]
+InitialPath = Literal["random", "sweep", "prefix", "tour"]
 """Initial paths tried at the coarsest time level: small random steps, a boustrophedon sweep of the box
-holding 90% of the map's mass, or a warm start optimised for the prefix-weighted ergodic metric."""
+holding 90% of the map's mass, a warm start optimised for the prefix-weighted ergodic metric, or greedy
+tours through the map's mass peaks."""
 INITIAL_PATHS: tuple[str, ...] = get_args(InitialPath)
 
 
 def _all_initial_paths() -> list[InitialPath]:
-    return ["random", "sweep", "prefix"]
+    return ["random", "sweep", "prefix", "tour"]
 
 
 MAX_COEFFICIENTS = 128
@@ -168,7 +169,7 @@ class SolverOptions(_Model):
         "ends on 'tolerance' first",
     )
     tolerance: float = Field(
-        default=2e-5,
+        default=1e-5,
         ge=0,
         le=1,
         description="a level stops when the objective fell by less than this fraction per iteration over "

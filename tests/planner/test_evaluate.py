@@ -112,3 +112,24 @@ def test_lawnmower_chooses_its_own_starts_and_the_better_orientation() -> None:
     )
     with pytest.raises(ValueError, match="robots"):
         plan_lawnmower(spec, starts=[[0.05, 0.05]])
+
+
+def test_tours_visit_the_mass_peaks_within_the_path_budget() -> None:
+    from planner.lawnmower import tour_paths
+
+    doc = small_problem(horizon_steps=80)
+    grid = np.zeros((20, 20))
+    grid[15, 4] = 1.0  # two blobs, far from the start at the bottom right
+    grid[16, 15] = 1.0
+    doc["information_map"] = {"grid": grid.tolist()}
+    problem = build_problem(ProblemSpec.model_validate(doc))
+    starts = np.array([[0.95, 0.05], [0.95, 0.05]])
+    paths = tour_paths(problem, [0, 1], starts)
+    peaks = np.array([[(4 + 0.5) / 20, (15 + 0.5) / 20], [(15 + 0.5) / 20, (16 + 0.5) / 20]])
+    for p in paths:
+        assert p.shape == (80, 2)
+        np.testing.assert_allclose(p[0], starts[0])
+        assert np.linalg.norm(np.diff(p, axis=0), axis=1).max() <= 0.02 * (1 + 1e-9)
+    # together the two robots pass over both blobs (within the sensor's radius)
+    reached = [min(float(np.min(np.linalg.norm(p - pk, axis=1))) for p in paths) for pk in peaks]
+    assert max(reached) <= problem.types[0].radius

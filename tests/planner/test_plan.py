@@ -429,10 +429,10 @@ def test_levels_stop_on_their_tolerance(small: dict[str, Any]) -> None:
     result = plan(_spec(doc))
     assert result.status == "converged"
     assert result.iterations < 2000
-    assert result.info["initial_paths"][0] in ("random", "sweep", "prefix")
+    assert result.info["initial_paths"][0] in ("random", "sweep", "prefix", "tour")
 
 
-@pytest.mark.parametrize("kind", ["random", "sweep", "prefix"])
+@pytest.mark.parametrize("kind", ["random", "sweep", "prefix", "tour"])
 def test_each_initial_path_alone(kind: str) -> None:
     doc = hetero_problem(method="multi_random")
     doc["options"] = {**doc["options"], "initial_paths": [kind]}

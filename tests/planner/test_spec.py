@@ -136,3 +136,39 @@ def test_self_intersecting_region_with_nonzero_area_is_refused() -> None:
     # a bowtie with unequal lobes: non-zero signed area, but edges cross
     with pytest.raises(InvalidProblemError, match="simple"):
         triangulate(np.array([[0, 0], [3, 3], [3, 0], [0, 1]], dtype=float))
+
+
+@pytest.mark.parametrize(
+    ("mutate", "expect"),
+    [
+        (lambda d: d.update(objective="fastest"), "objective"),
+        (lambda d: d.update(n_coefficients=129), "n_coefficients"),
+        (lambda d: d.update(n_coefficients=1), "n_coefficients"),
+        (lambda d: d.update(n_coefficients="many"), "n_coefficients"),
+        (lambda d: d["options"].update(initial_paths=["spiral"]), "options.initial_paths.0"),
+        (lambda d: d["options"].update(initial_paths=[]), "options.initial_paths"),
+        (lambda d: d["options"].update(ergodic_weight=-1), "options.ergodic_weight"),
+        (lambda d: d["options"].update(time_budget_s=0), "options.time_budget_s"),
+        (lambda d: d["options"].update(coefficients="fft"), "options.coefficients"),
+    ],
+)
+def test_new_fields_are_refused_naming_the_field(mutate: Any, expect: str) -> None:
+    doc = json.loads(json.dumps(small_problem()))
+    mutate(doc)
+    assert expect in _error(doc)
+
+
+def test_objective_and_basis_defaults_keep_existing_files_meaning() -> None:
+    spec = ProblemSpec.model_validate(json.loads((ROOT / "examples" / "ref-gmm3.json").read_text()))
+    assert spec.objective == "ergodic" and spec.n_coefficients == 10
+    assert (
+        ProblemSpec.model_validate(small_problem(n_coefficients="auto", objective="detection")).objective == "detection"
+    )
+    assert ProblemSpec.model_validate(small_problem(n_coefficients=128)).n_coefficients == 128
+
+
+def test_every_example_problem_file_is_accepted() -> None:
+    files = sorted((ROOT / "examples").glob("*.json"))
+    assert len(files) >= 2
+    for f in files:
+        build_problem(ProblemSpec.model_validate(json.loads(f.read_text())))

@@ -29,8 +29,9 @@ from numpy.typing import NDArray
 
 Array = NDArray[np.float64]
 
-NUFFT_EPS = 1e-9
-"""Relative accuracy asked of finufft (coefficients and gradients agree with direct sums to ~1e-9)."""
+NUFFT_EPS = 1e-6
+"""Relative accuracy asked of finufft (coefficients and gradients agree with direct sums to ~1e-6, far below
+what the optimiser's tolerances can tell apart)."""
 
 
 def cos_sin_tables(theta: Array, n: int) -> tuple[Array, Array]:
@@ -257,8 +258,9 @@ def _plan(kind: int, k: int) -> Any:
     plan = cache.get(key)
     if plan is None:
         n = 2 * k - 1
-        # large bases: the smaller oversampling (1.25) halves the FFT's cost, which then dominates
-        extra = {"upsampfac": 1.25} if k >= 48 else {}
+        # large bases: the smaller oversampling (1.25) shrinks the FFT, which then dominates (measured: 1.8x
+        # faster at K = 128); below K ~ 96 spreading dominates and the default 2.0 (narrower kernel) wins
+        extra = {"upsampfac": 1.25 if k >= 96 else 2.0}
         plan = finufft.Plan(kind, (n, n), n_trans=1 if kind == 1 else 2, eps=NUFFT_EPS, isign=1, nthreads=1, **extra)
         cache[key] = plan
     return plan

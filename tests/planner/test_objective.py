@@ -26,7 +26,7 @@ from planner.objective import BlockLayout
 from planner.trajectory import Block, Program
 
 
-@pytest.mark.parametrize("k", [5, 12, 40, 64])
+@pytest.mark.parametrize("k", [5, 12, 40, 100])
 def test_nufft_sums_and_gradients_match_direct_sums(k: int) -> None:
     basis = Basis.make(3.0, 2.0, k)
     rng = np.random.default_rng(0)
@@ -34,11 +34,11 @@ def test_nufft_sums_and_gradients_match_direct_sums(k: int) -> None:
     w = rng.random(700)
     d, n = DirectPoints(basis, xy), NufftPoints(basis, xy)
     cd, cn = d.coefficients(w), n.coefficients(w)
-    assert np.max(np.abs(cn - cd)) <= 1e-7 * np.max(np.abs(cd))
+    assert np.max(np.abs(cn - cd)) <= 1e-5 * np.max(np.abs(cd))
     adj = rng.normal(size=(k, k))
     gd, gn = d.gradient(adj), n.gradient(adj)
     assert gd.shape == gn.shape == (2, 700)
-    assert np.max(np.abs(gn - gd)) <= 1e-7 * np.max(np.abs(gd))
+    assert np.max(np.abs(gn - gd)) <= 1e-5 * np.max(np.abs(gd))
 
 
 def test_direct_gradient_is_the_derivative_of_the_sums() -> None:

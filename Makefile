@@ -63,6 +63,8 @@ bench: install
 	$(PY) benchmarks/bench_planner.py --quick --out bench-results/planner.md
 	$(MAKE) bench-geo bench-service bench-experiment
 
+# the full planner benchmark (~40 min): REF-GMM3, the basis against K, detection on synthetic maps and a real
+# site, five seeds; writes the planner section of docs/benchmarks.md and docs/planner_pos.png
 bench-planner: install
 	mkdir -p bench-results
 	$(PY) benchmarks/bench_planner.py --out bench-results/planner.md

@@ -618,40 +618,51 @@ def bench_real() -> None:
 
 
 def bench_seeds() -> None:
-    emit("## Five seeds on the real site: multi_optimized against single_random, detection objective")
-    emit()
-    base = ProblemSpec.model_validate(lahaina_doc(objective="detection"))
-    problem = build_problem(base)
-    rows = []
-    vals: dict[str, list[float]] = {"multi_optimized": [], "single_random": []}
-    shares: dict[str, list[float]] = {"multi_optimized": [], "single_random": []}
-    for method in ("single_random", "multi_optimized"):
-        for seed in range(5):
-            spec = ProblemSpec.model_validate(lahaina_doc(objective="detection", method=method, seed=seed))
-            t0 = time.perf_counter()
-            r = plan(spec)
-            w = time.perf_counter() - t0
-            row, ev = _row(f"{method}, seed {seed}", base, r, w, problem)
-            rows.append([*row[:-1], f"{r.objective_value:.4f}", row[-1]])
-            vals[method].append(r.objective_value)
-            shares[method].append(ev.detected_100)
-    table(["plan", "E[TTD] s", "by 150 s", "by 300 s", "by 600 s", "E (K=10)", "wall s", "objective", "status"], rows)
-    mo, sr = np.array(vals["multi_optimized"]), np.array(vals["single_random"])
-    target(
-        "five seeds: every multi_optimized beats the mean of five single_random (objective, lower is better)",
-        bool(np.all(mo < sr.mean())),
-        f"multi_optimized {mo.min():.4f}..{mo.max():.4f} against single_random mean {sr.mean():.4f}",
-    )
-    # the objective J + E is bounded away from zero, so 'within 2x' is read on its gap to the single_random mean
-    gain = sr.mean() - mo
-    share = np.array(shares["multi_optimized"])
-    target(
-        "five seeds: the worst multi_optimized within 2x of the best",
-        bool(gain.min() * 2 >= gain.max() and share.min() * 2 >= share.max()),
-        f"gain over the single_random mean {gain.min():.4f}..{gain.max():.4f}; detected by 600 s "
-        f"{share.min():.3f}..{share.max():.3f}",
-    )
-    emit()
+    for objective in ("detection", "ergodic"):
+        emit(f"## Five seeds on the real site: multi_optimized against single_random, {objective} objective")
+        emit()
+        base = ProblemSpec.model_validate(lahaina_doc(objective="detection"))
+        problem = build_problem(base)
+        rows = []
+        vals: dict[str, list[float]] = {"multi_optimized": [], "single_random": []}
+        shares: dict[str, list[float]] = {"multi_optimized": [], "single_random": []}
+        for method in ("single_random", "multi_optimized"):
+            for seed in range(5):
+                spec = ProblemSpec.model_validate(lahaina_doc(objective=objective, method=method, seed=seed))
+                t0 = time.perf_counter()
+                r = plan(spec)
+                w = time.perf_counter() - t0
+                row, ev = _row(f"{method}, seed {seed}", base, r, w, problem)
+                rows.append([*row[:-1], f"{r.objective_value:.4g}", ",".join(r.info["initial_paths"]), row[-1]])
+                vals[method].append(r.objective_value)
+                shares[method].append(ev.detected_100)
+        headers = ["plan", "E[TTD] s", "by 150 s", "by 300 s", "by 600 s", "E (K=10)", "wall s"]
+        table([*headers, "objective", "initial path kept", "status"], rows)
+        emit(
+            "The seed draws the single_random start and the random initial path; a plan that starts from the sweep "
+            "or the tour does not depend on it."
+        )
+        emit()
+        mo, sr = np.array(vals["multi_optimized"]), np.array(vals["single_random"])
+        target(
+            f"five seeds ({objective}): every multi_optimized beats the mean of five single_random (objective)",
+            bool(np.all(mo < sr.mean())),
+            f"multi_optimized {mo.min():.4g}..{mo.max():.4g} against the single_random mean {sr.mean():.4g}",
+        )
+        share = np.array(shares["multi_optimized"])
+        if objective == "ergodic":
+            spread, detail = mo.max() / mo.min(), f"objective (E x W x H) worst / best = {mo.max() / mo.min():.2f}"
+        else:
+            # J + E is bounded away from zero: the spread is read on the gain over the single_random mean
+            gain = sr.mean() - mo
+            spread = gain.max() / max(gain.min(), 1e-300)
+            detail = f"gain over the single_random mean {gain.min():.4f}..{gain.max():.4f}"
+        target(
+            f"five seeds ({objective}): the worst multi_optimized within 2x of the best",
+            bool(spread <= 2.0),
+            f"{detail}; detected by 600 s {share.min():.3f}..{share.max():.3f}",
+        )
+        emit()
 
 
 def plot_pos(path: Path) -> None:

@@ -8,15 +8,38 @@ export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: install run test test-container lint format pytest bench bench-planner bench-geo bench-service bench-experiment openapi clean
+# The lock files (uv pip compile --generate-hashes, for CPython 3.11 on Linux x86_64): dev.txt is what
+# make install and CI install, runtime.txt (the same versions, without the dev and plot extras) the image's.
+LOCK_DEV := requirements/dev.txt
+LOCK_RUNTIME := requirements/runtime.txt
+LOCK_TARGET := --python-version 3.11 --python-platform x86_64-manylinux_2_28
+UV_COMPILE = $(VENV)/bin/uv pip compile --quiet --generate-hashes $(LOCK_TARGET) --custom-compile-command 'make lock'
+# the build backend (pyproject's [build-system] requires) is locked too: the project installs without isolation
+BUILD_REQUIRES = $(PY) -c "import tomllib; print(*tomllib.load(open('pyproject.toml', 'rb'))['build-system']['requires'], sep='\n')"
+
+.PHONY: install lock lock-upgrade base-image run test test-container lint format pytest bench bench-planner bench-geo bench-service bench-experiment openapi clean
 
 install: $(VENV)/.installed
 
-$(VENV)/.installed: pyproject.toml
+# a changed lock makes a new venv, so nothing the lock no longer names is left in it
+$(VENV)/.locked: $(LOCK_DEV)
+	rm -rf $(VENV)
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[dev]'
+	$(PY) -m pip install -q --require-hashes -r $(LOCK_DEV)
 	touch $@
+
+$(VENV)/.installed: $(VENV)/.locked pyproject.toml
+	$(PY) -m pip install -q --no-deps --no-build-isolation -e .
+	touch $@
+
+# re-resolve after a change of pyproject's dependencies, keeping every pin that still fits;
+# lock-upgrade takes the newest releases the ranges allow. Then commit requirements/ and run make install.
+lock: $(VENV)/.locked
+	$(BUILD_REQUIRES) | $(UV_COMPILE) $(UPGRADE) pyproject.toml - --extra dev -o $(LOCK_DEV)
+	$(BUILD_REQUIRES) | $(UV_COMPILE) pyproject.toml - -c $(LOCK_DEV) -o $(LOCK_RUNTIME)
+
+lock-upgrade:
+	$(MAKE) lock UPGRADE=--upgrade
 
 run: install
 	$(VENV)/bin/ergosar serve --host $(HOST) --port $(PORT)
@@ -26,9 +49,14 @@ test: install lint pytest
 pytest: install
 	$(PY) -m pytest
 
-# builds the image with podman from a local Debian base (see ../shared/docs/container-testing.md)
-test-container: install
-	ERGOSAR_TEST_CONTAINER=1 $(PY) -m pytest -m container tests/service/test_container.py
+# the Debian base image the Dockerfiles start FROM, made locally with debootstrap when podman lacks it
+base-image:
+	bash docker/base-image.sh
+
+# builds the images with podman, runs the image alone and docker/compose.yaml with podman-compose (minutes;
+# not part of make test). Needs podman, runc and debootstrap: base-image installs them as root with apt-get.
+test-container: install base-image
+	$(PY) -m pytest -m container tests/service/test_container.py
 
 lint: install
 	$(VENV)/bin/ruff check planner geo service tests benchmarks

@@ -1,6 +1,10 @@
 # Distributed mode: the API, two Celery workers, PostgreSQL and Redis; rasters and results on a shared volume.
-#   docker compose -f docker/compose.yaml up --build --scale worker=2
+#   docker compose -f docker/compose.yaml up -d --build        # or: podman-compose -f docker/compose.yaml up -d
+# PostgreSQL and Redis are built from Debian's packages (docker/postgres.Dockerfile, docker/redis.Dockerfile),
+# so the whole stack builds without an image registry but Debian's base image; where a registry is reachable,
+# ERGOSAR_POSTGRES_IMAGE=postgres:16 and ERGOSAR_REDIS_IMAGE=redis:7 take the official images (same variables).
 # Embedded mode needs none of this: `docker run -p 8000:8000 -v ergosar-data:/data ergosar`.
+# docker/compose.host.yaml runs the same stack on the host's network with ports of one's choice (make test-container).
 name: ergosar
 
 x-ergosar-env: &ergosar-env
@@ -14,7 +18,7 @@ services:
     build:
       context: ..
       dockerfile: docker/Dockerfile
-    image: ergosar:latest
+    image: ${ERGOSAR_IMAGE:-ergosar:latest}
     environment: *ergosar-env
     ports:
       - "8000:8000"
@@ -28,7 +32,7 @@ services:
     restart: unless-stopped
 
   worker:
-    image: ergosar:latest
+    image: ${ERGOSAR_IMAGE:-ergosar:latest}
     command: ["ergosar", "worker", "--concurrency", "1"]
     environment: *ergosar-env
     volumes:
@@ -41,6 +45,7 @@ services:
       api:
         condition: service_started
     deploy:
+      mode: replicated
       replicas: 2
     healthcheck:
       disable: true
@@ -48,27 +53,33 @@ services:
     restart: unless-stopped
 
   postgres:
-    image: postgres:16
+    build:
+      context: .
+      dockerfile: postgres.Dockerfile
+    image: ${ERGOSAR_POSTGRES_IMAGE:-ergosar-postgres:15}
     environment:
       POSTGRES_USER: ergosar
       POSTGRES_DB: ergosar
-      POSTGRES_HOST_AUTH_METHOD: trust  # private network only; set a password for anything else
+      POSTGRES_HOST_AUTH_METHOD: trust  # private network only; set POSTGRES_PASSWORD for anything else
     volumes:
       - pgdata:/var/lib/postgresql/data
     healthcheck:
-      test: ["CMD", "pg_isready", "-U", "ergosar"]
+      test: ["CMD", "pg_isready", "-U", "ergosar", "-h", "127.0.0.1"]
       interval: 5s
       timeout: 3s
       retries: 20
     restart: unless-stopped
 
   redis:
-    image: redis:7
+    build:
+      context: .
+      dockerfile: redis.Dockerfile
+    image: ${ERGOSAR_REDIS_IMAGE:-ergosar-redis:7}
     command: ["redis-server", "--appendonly", "yes"]
     volumes:
       - redisdata:/data
     healthcheck:
-      test: ["CMD", "redis-cli", "ping"]
+      test: ["CMD-SHELL", "redis-cli -p \"$${REDIS_PORT:-6379}\" ping"]
       interval: 5s
       timeout: 3s
       retries: 20

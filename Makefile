@@ -55,8 +55,12 @@ base-image:
 
 # builds the images with podman, runs the image alone and docker/compose.yaml with podman-compose (minutes;
 # not part of make test). Needs podman, runc and debootstrap: base-image installs them as root with apt-get.
+# Image sizes and cold starts go into docs/benchmarks.md (section container).
 test-container: install base-image
-	$(PY) -m pytest -m container tests/service/test_container.py
+	mkdir -p bench-results
+	rm -f bench-results/container.json
+	ERGOSAR_CONTAINER_METRICS=bench-results/container.json $(PY) -m pytest -m container tests/service/test_container.py
+	$(PY) benchmarks/report_container.py bench-results/container.json
 
 lint: install
 	$(VENV)/bin/ruff check planner geo service ergosar tests benchmarks

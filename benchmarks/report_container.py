@@ -49,9 +49,10 @@ def markdown(m: dict[str, Any]) -> str:
         ]
     lines += [
         "",
-        "No target is set for image size or cold start (issue 9 asks for them to be reported). Sizes are "
-        "uncompressed; builds use podman's layer cache (the dependency layer only rebuilds when "
-        "requirements/runtime.txt changes).",
+        "No target is set for image size or cold start (issue 9 asks for them to be reported), so none is met "
+        "or missed. Sizes are uncompressed (podman's own figure; the Debian base alone is about 110 MB). Build "
+        "times are with whatever layer cache podman had: from an empty store the dependency layer is rebuilt, "
+        "after a code change only the last layers are (a few seconds).",
     ]
     return "\n".join(lines)
 

@@ -26,8 +26,9 @@ done
 if [ ${#missing[@]} -gt 0 ]; then
   if [ "$(id -u)" -eq 0 ] && command -v apt-get >/dev/null 2>&1; then
     echo "base-image: installing ${missing[*]} with apt-get"
-    apt-get update -q
-    DEBIAN_FRONTEND=noninteractive apt-get install -y -q podman runc debootstrap
+    # wait for another apt run (up to 10 min) rather than fail on its lock
+    apt-get -o DPkg::Lock::Timeout=600 update -q
+    DEBIAN_FRONTEND=noninteractive apt-get -o DPkg::Lock::Timeout=600 install -y -q podman runc debootstrap
   else
     echo "base-image: missing ${missing[*]}; install them (Debian: apt-get install podman runc debootstrap)" >&2
     exit 1

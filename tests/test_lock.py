@@ -23,8 +23,8 @@ PYPROJECT = tomllib.loads((REPO / "pyproject.toml").read_text(encoding="utf-8"))
 PROJECT = canonicalize_name(PYPROJECT["project"]["name"])
 LOCKS = {"runtime": REPO / "requirements" / "runtime.txt", "dev": REPO / "requirements" / "dev.txt"}
 # the environment the locks are made for (make lock: --python-version 3.11 --python-platform x86_64-manylinux_2_28)
-TARGET = {
-    **default_environment(),
+TARGET: dict[str, str] = {
+    **{key: str(value) for key, value in default_environment().items()},
     "python_version": "3.11",
     "python_full_version": "3.11.0",
     "sys_platform": "linux",

@@ -23,6 +23,7 @@ install: $(VENV)/.installed
 
 # a changed lock makes a new venv, so nothing the lock no longer names is left in it
 $(VENV)/.locked: $(LOCK_DEV)
+	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info[:2] == (3, 11) else f"$(LOCK_DEV) is locked for CPython 3.11, $(PYTHON) is {sys.version.split()[0]}: make PYTHON=python3.11 ...")'
 	rm -rf $(VENV)
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --require-hashes -r $(LOCK_DEV)

@@ -35,9 +35,12 @@ $(VENV)/.installed: $(VENV)/.locked pyproject.toml
 
 # re-resolve after a change of pyproject's dependencies, keeping every pin that still fits;
 # lock-upgrade takes the newest releases the ranges allow. Then commit requirements/ and run make install.
+# An unchanged lock keeps its time stamp, so it does not make a new venv.
 lock: $(VENV)/.locked
+	cp -p $(LOCK_DEV) $(LOCK_DEV).before && cp -p $(LOCK_RUNTIME) $(LOCK_RUNTIME).before
 	$(BUILD_REQUIRES) | $(UV_COMPILE) $(UPGRADE) pyproject.toml - --extra dev -o $(LOCK_DEV)
 	$(BUILD_REQUIRES) | $(UV_COMPILE) pyproject.toml - -c $(LOCK_DEV) -o $(LOCK_RUNTIME)
+	for f in $(LOCK_DEV) $(LOCK_RUNTIME); do cmp -s $$f $$f.before && touch -r $$f.before $$f; rm -f $$f.before; done
 
 lock-upgrade:
 	$(MAKE) lock UPGRADE=--upgrade

@@ -17,7 +17,7 @@ UV_COMPILE = $(VENV)/bin/uv pip compile --quiet --generate-hashes $(LOCK_TARGET)
 # the build backend (pyproject's [build-system] requires) is locked too: the project installs without isolation
 BUILD_REQUIRES = $(PY) -c "import tomllib; print(*tomllib.load(open('pyproject.toml', 'rb'))['build-system']['requires'], sep='\n')"
 
-.PHONY: install lock lock-upgrade base-image run test test-container lint format pytest bench bench-planner bench-geo bench-service bench-experiment openapi clean
+.PHONY: viewer-assets install lock lock-upgrade base-image run test test-container test-qgis lint format pytest bench bench-planner bench-geo bench-service bench-experiment openapi clean
 
 install: $(VENV)/.installed
 
@@ -45,6 +45,16 @@ lock: $(VENV)/.locked
 lock-upgrade:
 	$(MAKE) lock UPGRADE=--upgrade
 
+# the viewer's and /docs' front-end assets: Leaflet and swagger-ui-dist from the npm registry (package-lock.json),
+# copied with src/ into service/api/viewer/static/ (gitignored, served at /static); a no-op when up to date
+VIEWER := service/api/viewer
+install: viewer-assets
+viewer-assets: $(VIEWER)/static/.built
+$(VIEWER)/node_modules/.package-lock.json: $(VIEWER)/package-lock.json
+	cd $(VIEWER) && npm ci --ignore-scripts --no-audit --no-fund --loglevel=error
+$(VIEWER)/static/.built: $(VIEWER)/node_modules/.package-lock.json $(VIEWER)/build.mjs $(wildcard $(VIEWER)/src/*)
+	node $(VIEWER)/build.mjs
+
 run: install
 	$(VENV)/bin/ergosar serve --host $(HOST) --port $(PORT)
 
@@ -65,6 +75,13 @@ test-container: install base-image
 	rm -f bench-results/container.json
 	ERGOSAR_CONTAINER_METRICS=bench-results/container.json $(PY) -m pytest -m container tests/service/test_container.py
 	$(PY) benchmarks/report_container.py bench-results/container.json
+
+# opt-in, like test-container: Debian's QGIS 3 (python3-qgis, installed when missing: minutes) loads a real
+# job's GeoJSON, GeoPackage layers and information map, run by the system Python headless
+test-qgis: install
+	test -f /usr/lib/python3/dist-packages/qgis/core/__init__.py || { apt-get update -q && \
+	  DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends python3-qgis; }
+	$(PY) -m pytest -m qgis tests/qgis -s
 
 lint: install
 	$(VENV)/bin/ruff check planner geo service ergosar tests benchmarks

@@ -18,6 +18,8 @@ COMMAND_MODULES: tuple[str, ...] = (
     "ergosar.cli.plan",
     "ergosar.cli.prepare",
     "ergosar.cli.plan_site",
+    "ergosar.cli.export",
+    "ergosar.cli.plot",
     "ergosar.cli.experiment",
     "ergosar.cli.serve",
     "ergosar.cli.worker",

@@ -43,10 +43,15 @@ RUN --mount=type=secret,id=pip-ca \
  && pip install --require-hashes --no-deps -r /tmp/runtime.txt \
  && rm /tmp/runtime.txt
 
-# then the code (planner, geo, service, ergosar: whichever exist), installed without fetching anything
+# then the code (planner, geo, service, ergosar: whichever exist), installed without fetching anything; the
+# viewer's and /docs' assets are package data built beforehand by `make viewer-assets` (make install does)
 WORKDIR /app
 COPY . ./
-RUN pip install --no-deps --no-build-isolation --no-index . \
+RUN if [ -d service/api/viewer ] && [ ! -f service/api/viewer/static/.built ]; then \
+      echo "service/api/viewer/static/ is not built: run 'make viewer-assets' before building the image" >&2; \
+      exit 1; \
+    fi \
+ && pip install --no-deps --no-build-isolation --no-index . \
  && rm -rf build *.egg-info \
  && useradd --system --uid 10001 --home-dir /data ergosar \
  && mkdir -p /data && chown ergosar /data

@@ -21,18 +21,23 @@ from hypothesis.configuration import set_hypothesis_home_dir
 settings.register_profile("ergosar", database=None, derandomize=True, deadline=None)
 settings.load_profile("ergosar")
 
-_HYPOTHESIS_HOME: list[str] = []
+_CACHES: list[str] = []
 
 
 def pytest_configure(config: pytest.Config) -> None:
-    """Hypothesis keeps its caches in a temporary directory of this run, not in ``.hypothesis/`` of the tree."""
-    _HYPOTHESIS_HOME.append(tempfile.mkdtemp(prefix="ergosar-hypothesis-"))
-    set_hypothesis_home_dir(_HYPOTHESIS_HOME[-1])
+    """Caches of this run in a temporary directory removed at the end, never in the tree or the user's cache.
+
+    Hypothesis (its ``.hypothesis/`` would land in the tree) and matplotlib (its font list would land in
+    ``$XDG_CACHE_HOME``; child processes inherit ``MPLCONFIGDIR``).
+    """
+    _CACHES.append(tempfile.mkdtemp(prefix="ergosar-test-caches-"))
+    set_hypothesis_home_dir(os.path.join(_CACHES[-1], "hypothesis"))
+    os.environ["MPLCONFIGDIR"] = os.path.join(_CACHES[-1], "matplotlib")
 
 
 def pytest_unconfigure(config: pytest.Config) -> None:
     """Remove that directory."""
-    for path in _HYPOTHESIS_HOME:
+    for path in _CACHES:
         shutil.rmtree(path, ignore_errors=True)
 
 

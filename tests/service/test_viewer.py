@@ -296,7 +296,17 @@ def browser_page(chromium: Path, tmp_path: Path) -> Iterator[tuple[Any, dict[str
 
     seen: dict[str, list[str]] = {"foreign": [], "console": [], "failed": [], "requests": []}
     with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=str(chromium), args=CHROMIUM_ARGS, headless=True)
+        # Chromium's profile, crash reports and dconf cache go under the test's tmp dir, not $HOME
+        home = tmp_path / "chromium-home"
+        env = {
+            **os.environ,
+            "HOME": str(home),
+            "XDG_CONFIG_HOME": str(home / ".config"),
+            "XDG_CACHE_HOME": str(home / ".cache"),
+        }
+        browser = pw.chromium.launch(
+            executable_path=str(chromium), args=[*CHROMIUM_ARGS, "--disable-breakpad"], headless=True, env=env
+        )
         context = browser.new_context(viewport={"width": 1280, "height": 800})
 
         def route(r: Any) -> None:

@@ -7,6 +7,7 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
+from fastapi.middleware.cors import CORSMiddleware
 from fastapi.routing import APIRoute
 
 import geo
@@ -75,7 +76,17 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(processes.router)
     app.include_router(jobs.router)
     app.include_router(results.router)
-    app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_request_bytes, exempt=("/rasters",))
+    # the upload streams to disk under its own limit (ERGOSAR_MAX_UPLOAD_BYTES); every other body is JSON
+    app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_request_bytes, exempt=(("POST", "/rasters"),))
+    if settings.cors_origins:
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=settings.cors_origins,
+            allow_methods=["GET", "POST", "DELETE"],
+            allow_headers=["Authorization", "Content-Type", "Idempotency-Key", "Prefer"],
+            expose_headers=["Location", "Preference-Applied", "Idempotent-Replayed"],
+            max_age=600,
+        )
     install_openapi(app)
     return app
 

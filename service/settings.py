@@ -11,7 +11,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Annotated
 
-from pydantic import Field, field_validator
+from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 
@@ -48,8 +48,13 @@ class Settings(BaseSettings):
     raster_max_pixels: int | None = Field(
         default=None, ge=1, description="width x height budget of an uploaded raster; default geo's (2e9)"
     )
-    api_keys: Annotated[list[str], NoDecode] = Field(
-        default_factory=list, description="comma-separated API keys; empty = no authentication"
+    api_keys: Annotated[list[SecretStr], NoDecode] = Field(
+        default_factory=list,
+        description="comma-separated API keys; empty = no authentication (kept secret: never in a repr or log)",
+    )
+    cors_origins: Annotated[list[str], NoDecode] = Field(
+        default_factory=list,
+        description="comma-separated origins browsers may call the API from ('*' for any); empty = CORS off",
     )
     heartbeat_interval_s: float = Field(default=1.0, gt=0, description="how often a running job beats")
     stale_after_s: float = Field(default=15.0, gt=0, description="a running job silent this long is rerun")
@@ -59,7 +64,7 @@ class Settings(BaseSettings):
     idle_poll_s: float = Field(default=1.0, gt=0, description="local workers look for work at least this often")
     enable_test_processes: bool = Field(default=False, description="expose the internal 'sleep' process")
 
-    @field_validator("api_keys", mode="before")
+    @field_validator("api_keys", "cors_origins", mode="before")
     @classmethod
     def _split_keys(cls, value: object) -> object:
         if isinstance(value, str):

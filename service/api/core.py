@@ -52,7 +52,13 @@ def get_conformance() -> ConformanceDeclaration:
     return ConformanceDeclaration(conformsTo=CONFORMANCE)
 
 
-@public.get("/health", response_model=Health, name="get_health", summary="Health")
+@public.get(
+    "/health",
+    response_model=Health,
+    name="get_health",
+    summary="Health",
+    responses={503: {"model": Health, "description": "the database, the artifact store or the dispatcher is down"}},
+)
 def get_health(store: JobStoreDep, artifacts: ArtifactsDep, dispatcher: DispatcherDep) -> JSONResponse:
     """Return whether the job store, the artifact store and the dispatcher are reachable (503 if not)."""
     db = store.ping()

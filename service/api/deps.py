@@ -72,10 +72,15 @@ async def get_owner(
             "send an API key as 'Authorization: Bearer <key>'",
             headers={"WWW-Authenticate": "Bearer"},
         )
-    given = credentials.credentials.encode()
-    for key in settings.api_keys:
-        if hmac.compare_digest(given, key.encode()):
-            return owner_of_key(key)
+    # constant time: every key is compared (digests of equal length), whichever matches, and no early exit
+    given = hashlib.sha256(credentials.credentials.encode()).digest()
+    owner = ""
+    for secret in settings.api_keys:
+        key = secret.get_secret_value()
+        if hmac.compare_digest(given, hashlib.sha256(key.encode()).digest()):
+            owner = owner_of_key(key)
+    if owner:
+        return owner
     raise ServiceError(
         401,
         UNAUTHORIZED,

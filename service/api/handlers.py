@@ -13,6 +13,7 @@ from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import Match
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from service.problems import (
@@ -94,12 +95,12 @@ class ProblemMiddleware:
 class BodyLimitMiddleware:
     """ASGI middleware answering 413 (a problem document) for request bodies over ``max_bytes``.
 
-    Paths starting with one of ``exempt`` (the raster upload, which streams to disk under its own limit)
-    are not limited here. A declared ``Content-Length`` is refused before anything is read; a chunked body
-    is counted as it arrives.
+    Requests whose ``(method, path)`` is in ``exempt`` (the raster upload, which streams to disk under its
+    own limit) are not limited here. A declared ``Content-Length`` is refused before anything is read; a
+    chunked body is counted as it arrives.
     """
 
-    def __init__(self, app: ASGIApp, max_bytes: int, exempt: tuple[str, ...] = ()) -> None:
+    def __init__(self, app: ASGIApp, max_bytes: int, exempt: tuple[tuple[str, str], ...] = ()) -> None:
         self.app = app
         self.max_bytes = max_bytes
         self.exempt = exempt
@@ -109,7 +110,7 @@ class BodyLimitMiddleware:
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         """Check the declared length, then count the body while the app reads it."""
-        if scope["type"] != "http" or str(scope.get("path", "")).startswith(self.exempt):
+        if scope["type"] != "http" or (scope.get("method", ""), str(scope.get("path", "")).rstrip("/")) in self.exempt:
             await self.app(scope, receive, send)
             return
         for name, value in scope.get("headers", []):
@@ -130,8 +131,25 @@ class BodyLimitMiddleware:
         await self.app(scope, _receive, send)
 
 
+def allowed_methods(request: Request) -> list[str]:
+    """Every method some route of the app answers on this request's path (for the ``Allow`` header).
+
+    Starlette's own 405 names the methods of the first route whose path matched only; a path served by
+    several routes (``GET`` and ``DELETE /jobs/{id}``) needs them all.
+    """
+    methods: set[str] = set()
+    for route in request.app.router.routes:
+        match, _ = route.matches(request.scope)  # PARTIAL: the path matches, the method does not
+        route_methods = getattr(route, "methods", None)
+        if match != Match.NONE and route_methods:
+            methods.update(route_methods)
+    return sorted(methods)
+
+
 async def _handle(request: Request, exc: Exception) -> JSONResponse:
     problem = http_problem(exc)
+    if problem.status == 405:
+        problem.headers["Allow"] = ", ".join(allowed_methods(request))
     _log(problem, exc, request.url.path)
     return problem_response(problem, request.url.path)
 

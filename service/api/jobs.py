@@ -4,14 +4,15 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Depends, Query, Request
+from fastapi import APIRouter, Depends, Path, Query, Request
 from fastapi.responses import JSONResponse
+from pydantic import StringConstraints
 
 from service.api.deps import JobStoreDep, OwnerDep, get_owner
 from service.api.links import link
-from service.api.models import JobList, Link, ProblemDetails, StatusInfo
+from service.api.models import ID_MAX_LENGTH, JobList, Link, ProblemDetails, StatusInfo
 from service.jobs.store import STATUSES, SUCCESSFUL, JobRecord, JobStore
-from service.problems import invalid_field, no_such_job
+from service.problems import no_such_job
 
 router = APIRouter(prefix="/jobs", tags=["jobs"], dependencies=[Depends(get_owner)])
 PROBLEMS: dict[int | str, dict[str, Any]] = {
@@ -19,6 +20,10 @@ PROBLEMS: dict[int | str, dict[str, Any]] = {
     404: {"model": ProblemDetails, "description": "no such job"},
 }
 RESULTS_REL = "http://www.opengis.net/def/rel/ogc/1.0/results"
+MAX_OFFSET = 1_000_000
+"""Largest ``offset`` of ``GET /jobs`` (keeps every number the database sees far from integer overflow)."""
+_STATUS_LIST = "(" + "|".join(STATUSES) + ")"
+JobIdPath = Annotated[str, Path(min_length=1, max_length=ID_MAX_LENGTH, description="a job id (a UUID)")]
 
 
 def status_info(request: Request, job: JobRecord) -> StatusInfo:
@@ -47,17 +52,29 @@ def list_jobs(
     request: Request,
     store: JobStoreDep,
     owner: OwnerDep,
-    status: Annotated[list[str] | None, Query(description="filter: accepted, running, ...")] = None,
-    process_id: Annotated[list[str] | None, Query(alias="processID", description="filter by process")] = None,
-    limit: Annotated[int, Query(ge=1, le=1000)] = 10,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    status: Annotated[
+        list[Annotated[str, StringConstraints(max_length=256, pattern=f"^{_STATUS_LIST}(,{_STATUS_LIST})*$")]],
+        Query(
+            default_factory=list,
+            max_length=len(STATUSES),
+            description="filter: one or more of " + ", ".join(STATUSES) + " (repeated, or joined by commas)",
+        ),
+    ],
+    process_id: Annotated[
+        list[Annotated[str, StringConstraints(min_length=1, max_length=256)]],
+        Query(
+            default_factory=list,
+            alias="processID",
+            max_length=16,
+            description="filter by process id (repeated, or joined by commas)",
+        ),
+    ],
+    limit: Annotated[int, Query(ge=1, le=1000, description="jobs per page")] = 10,
+    offset: Annotated[int, Query(ge=0, le=MAX_OFFSET, description="jobs to skip (newest first)")] = 0,
 ) -> JobList:
     """Return one page of the caller's jobs, newest first, with ``next``/``prev`` links."""
-    statuses = [s for value in status or [] for s in value.split(",") if s]
-    for s in statuses:
-        if s not in STATUSES:  # a list of names joined by commas, so not a Literal query type
-            raise invalid_field("status", f"{s!r} is not one of {list(STATUSES)}")
-    processes = [p for value in process_id or [] for p in value.split(",") if p]
+    statuses = [s for value in status for s in value.split(",")]  # the pattern admits known names only
+    processes = [p for value in process_id for p in value.split(",") if p]
     jobs, total = store.list_jobs(owner=owner, statuses=statuses, process_ids=processes, limit=limit, offset=offset)
     base = str(request.url.remove_query_params(["offset"]))
     sep = "&" if "?" in base else "?"
@@ -83,7 +100,7 @@ def find_job(store: JobStore, job_id: str, owner: str, *, with_results: bool = F
 
 
 @router.get("/{job_id}", response_model=StatusInfo, name="get_job", summary="Job status", responses=PROBLEMS)
-async def get_job(job_id: str, request: Request, store: JobStoreDep, owner: OwnerDep) -> JSONResponse:
+async def get_job(job_id: JobIdPath, request: Request, store: JobStoreDep, owner: OwnerDep) -> JSONResponse:
     """Return a job's status document (progress 0-100, message, timestamps, links)."""
     # Clients poll this, so it runs on the event loop: one primary-key read (WAL readers never wait for
     # writers) costs less than the hop to the thread pool, and the document is serialised once.
@@ -92,7 +109,7 @@ async def get_job(job_id: str, request: Request, store: JobStoreDep, owner: Owne
 
 
 @router.delete("/{job_id}", response_model=StatusInfo, name="dismiss_job", summary="Dismiss a job", responses=PROBLEMS)
-def dismiss_job(job_id: str, request: Request, store: JobStoreDep, owner: OwnerDep) -> StatusInfo:
+def dismiss_job(job_id: JobIdPath, request: Request, store: JobStoreDep, owner: OwnerDep) -> StatusInfo:
     """Dismiss a job: an unfinished one is ``dismissed`` at once and its worker stops within seconds."""
     find_job(store, job_id, owner)
     job = store.dismiss(job_id, owner=owner)

@@ -7,12 +7,16 @@ field is a discriminated union.
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, StringConstraints
 
 from service.jobs.store import JobStatus
+from service.processes.inputs import InformationMapInputs, PlanSearchInputs
 from service.workers.dispatch import Mode
+
+ID_MAX_LENGTH = 64
+"""Longest path id (jobs and rasters have 36-character UUIDs, processes short names)."""
 
 
 class Link(BaseModel):
@@ -114,12 +118,52 @@ class ProcessList(BaseModel):
     links: list[Link]
 
 
+class OutputFormat(BaseModel):
+    """The media type a client asks an output in (OGC ``format``)."""
+
+    model_config = ConfigDict(extra="forbid", populate_by_name=True)
+
+    mediaType: str | None = Field(default=None, max_length=255)  # noqa: N815 - OGC member name
+    encoding: str | None = Field(default=None, max_length=64)
+    schema_: str | None = Field(default=None, max_length=2048, alias="schema", serialization_alias="schema")
+
+
+class OutputRequest(BaseModel):
+    """How a client wants one output (OGC ``output``); every output is offered as a value or a reference."""
+
+    model_config = ConfigDict(extra="forbid", populate_by_name=True)
+
+    format: OutputFormat | None = None
+    transmissionMode: Literal["value", "reference"] | None = None  # noqa: N815 - OGC member name
+
+
+class _ExecuteBase(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    outputs: dict[Annotated[str, StringConstraints(min_length=1, max_length=64)], OutputRequest] | None = Field(
+        default=None, max_length=16, description="output id -> how it is wanted (all are in the results document)"
+    )
+    response: Literal["document"] = Field(default="document", description="only 'document' is offered")
+
+
 class ExecuteRequest(BaseModel):
-    """An execution request: ``inputs`` by name (see the process description for their schemas)."""
+    """An execution request of any process: ``inputs`` by name (the internal test process)."""
 
     inputs: dict[str, Any] = Field(default_factory=dict)
     outputs: dict[str, Any] | None = None
     response: Literal["document", "raw"] = "document"
+
+
+class PlanSearchExecution(_ExecuteBase):
+    """An execution request of ``plan-search``."""
+
+    inputs: PlanSearchInputs
+
+
+class InformationMapExecution(_ExecuteBase):
+    """An execution request of ``information-map``."""
+
+    inputs: InformationMapInputs
 
 
 class StatusInfo(BaseModel):

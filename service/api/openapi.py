@@ -16,6 +16,50 @@ from fastapi.openapi.utils import get_openapi
 from service.problems import PROBLEM_MEDIA_TYPE
 
 _PROBLEM_REF = {"$ref": "#/components/schemas/ProblemDetails"}
+_JOB_ID = {"job_id": "$response.body#/jobID"}
+_TO_JOB = {
+    "GetJob": {"operationId": "get_job", "parameters": _JOB_ID, "description": "the job's status document"},
+    "GetJobResults": {"operationId": "get_job_results", "parameters": _JOB_ID, "description": "its results"},
+    "GetInformationMap": {
+        "operationId": "get_information_map",
+        "parameters": _JOB_ID,
+        "description": "its information map GeoTIFF",
+    },
+    "DismissJob": {"operationId": "dismiss_job", "parameters": _JOB_ID, "description": "dismiss it"},
+}
+_RASTER_HREF = "/rasters/{$response.body#/id}"
+LINKS: dict[str, dict[str, dict[str, Any]]] = {
+    "upload_raster": {
+        "201": {
+            "GetRaster": {"operationId": "get_raster", "parameters": {"raster_id": "$response.body#/id"}},
+            "DeleteRaster": {"operationId": "delete_raster", "parameters": {"raster_id": "$response.body#/id"}},
+            "PlanSearch": {
+                "operationId": "execute_plan_search",
+                "requestBody": {"inputs": {"orthomosaic": {"href": _RASTER_HREF}}},
+                "description": "plan on this orthomosaic",
+            },
+            "InformationMap": {
+                "operationId": "execute_information_map",
+                "requestBody": {"inputs": {"orthomosaic": {"href": _RASTER_HREF}}},
+                "description": "the information map of this orthomosaic",
+            },
+        }
+    },
+    "get_raster": {
+        "200": {"DeleteRaster": {"operationId": "delete_raster", "parameters": {"raster_id": "$response.body#/id"}}}
+    },
+    "execute_plan_search": {"201": _TO_JOB},
+    "execute_information_map": {"201": _TO_JOB},
+    "get_job": {"200": _TO_JOB},
+    "dismiss_job": {"200": {"GetJob": _TO_JOB["GetJob"]}},
+}
+"""OpenAPI links (operation id -> status -> links): how a client (or a stateful fuzzer) goes from an upload
+to its raster and to an execution, and from an execution to its job, results and dismissal."""
+_COMMON_ERRORS = {
+    "400": "the request body is malformed",
+    "401": "missing or invalid API key",
+    "413": "the request body is too large",
+}
 
 
 def build_openapi(app: FastAPI) -> dict[str, Any]:
@@ -31,13 +75,21 @@ def build_openapi(app: FastAPI) -> dict[str, Any]:
     )
     for path_item in doc.get("paths", {}).values():
         for op in path_item.values():
-            responses = op.get("responses", {})
+            responses = op.setdefault("responses", {})
+            if op.get("security"):
+                responses.setdefault("401", {"description": _COMMON_ERRORS["401"]})
+            if "requestBody" in op:
+                responses.setdefault("400", {"description": _COMMON_ERRORS["400"]})
+                responses.setdefault("413", {"description": _COMMON_ERRORS["413"]})
             for code, resp in responses.items():
-                if not str(code).startswith(("4", "5")):
+                if not str(code).startswith(("4", "5")) or op.get("operationId") == "get_health":
                     continue
                 resp["content"] = {PROBLEM_MEDIA_TYPE: {"schema": _PROBLEM_REF}}
                 if code == "422":
                     resp["description"] = "invalid input: a problem document naming the field"
+            for code, links in LINKS.get(op.get("operationId", ""), {}).items():
+                responses[code]["links"] = links
+            op["responses"] = dict(sorted(responses.items()))
     schemas = doc.get("components", {}).get("schemas", {})
     for name in ("HTTPValidationError", "ValidationError"):
         schemas.pop(name, None)

@@ -4,28 +4,38 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Depends, Header, Request, Response
+from fastapi import APIRouter, Depends, Header, Path, Request, Response
+from pydantic import BaseModel, ValidationError
 
 from geo import RasterInfo
 from service.api.deps import DispatcherDep, JobStoreDep, OwnerDep, SettingsDep, get_owner
 from service.api.jobs import status_info
 from service.api.links import link, url
 from service.api.models import (
+    ID_MAX_LENGTH,
     ExecuteRequest,
+    InformationMapExecution,
+    PlanSearchExecution,
     ProblemDetails,
     ProcessDescription,
     ProcessList,
     ProcessSummary,
     StatusInfo,
 )
-from service.problems import invalid_field
+from service.jobs.store import JobStore
+from service.problems import invalid_field, invalid_input
 from service.processes import Process, all_processes, get_process
+from service.processes.information_map import INFORMATION_MAP
+from service.processes.plan_search import PLAN_SEARCH
+from service.settings import Settings
+from service.workers.dispatch import Dispatcher
 
 router = APIRouter(prefix="/processes", tags=["processes"], dependencies=[Depends(get_owner)])
 _PROBLEMS: dict[int | str, dict[str, Any]] = {
     401: {"model": ProblemDetails, "description": "missing or invalid API key"},
     404: {"model": ProblemDetails, "description": "no such process"},
 }
+ProcessIdPath = Annotated[str, Path(min_length=1, max_length=ID_MAX_LENGTH, description="a process id")]
 
 
 def _summary(request: Request, p: Process[Any]) -> dict[str, Any]:
@@ -60,7 +70,7 @@ def list_processes(request: Request, settings: SettingsDep) -> ProcessList:
     responses=_PROBLEMS,
     response_model_by_alias=True,
 )
-def get_process_description(process_id: str, request: Request, settings: SettingsDep) -> ProcessDescription:
+def get_process_description(process_id: ProcessIdPath, request: Request, settings: SettingsDep) -> ProcessDescription:
     """Return a process with the JSON schema of every input and output."""
     p = get_process(process_id, settings)
     return ProcessDescription.model_validate(
@@ -68,45 +78,38 @@ def get_process_description(process_id: str, request: Request, settings: Setting
     )
 
 
-@router.post(
-    "/{process_id}/execution",
-    status_code=201,
-    response_model=StatusInfo,
-    name="execute_process",
-    summary="Execute a process (asynchronously)",
-    responses={
-        **_PROBLEMS,
-        409: {"model": ProblemDetails, "description": "Idempotency-Key reused for another request"},
-        422: {"model": ProblemDetails, "description": "invalid inputs (the field is named)"},
-    },
-)
-def execute_process(
-    process_id: str,
-    body: ExecuteRequest,
+IdempotencyKey = Annotated[
+    str | None,
+    Header(min_length=1, max_length=255, description="same key and body: the same job, not a second one"),
+]
+Prefer = Annotated[str | None, Header(max_length=256, description="respond-async (the only mode)")]
+_EXECUTE_RESPONSES: dict[int | str, dict[str, Any]] = {
+    401: {"model": ProblemDetails, "description": "missing or invalid API key"},
+    409: {"model": ProblemDetails, "description": "Idempotency-Key reused for another request"},
+    413: {"model": ProblemDetails, "description": "the request body is too large (ERGOSAR_MAX_REQUEST_BYTES)"},
+    422: {"model": ProblemDetails, "description": "invalid inputs (the field is named)"},
+}
+
+
+def _execute(
+    p: Process[Any],
+    inputs: BaseModel,
     request: Request,
     response: Response,
-    settings: SettingsDep,
-    store: JobStoreDep,
-    dispatcher: DispatcherDep,
-    owner: OwnerDep,
-    idempotency_key: Annotated[
-        str | None, Header(max_length=255, description="same key and body: the same job, not a second one")
-    ] = None,
-    prefer: Annotated[str | None, Header(description="respond-async (the only mode)")] = None,
+    settings: Settings,
+    store: JobStore,
+    dispatcher: Dispatcher,
+    owner: str,
+    idempotency_key: str | None,
 ) -> StatusInfo:
-    """Validate the inputs, store the job, dispatch it and answer 201 with ``Location: /jobs/{jobID}``.
-
-    Every execution is asynchronous (``Preference-Applied: respond-async``).
-    """
-    p = get_process(process_id, settings)
-    if body.response == "raw":
-        raise invalid_field("response", "only 'document' responses are offered")
+    """Check validated inputs, store the job, dispatch it; set ``Location`` and ``Preference-Applied``."""
 
     def raster_info(raster_id: str) -> RasterInfo | None:
         rec = store.get_raster(raster_id, owner=owner)
         return rec.info if rec is not None else None
 
-    inputs = p.validate_inputs(body.inputs, settings, raster_info)
+    if p.check is not None:
+        p.check(inputs, raster_info, settings)
     stored = inputs.model_dump(mode="json", exclude_unset=False)
     job, created = store.create_job(p.id, stored, owner=owner, idempotency_key=idempotency_key)
     if created:
@@ -116,3 +119,87 @@ def execute_process(
     if not created:
         response.headers["Idempotent-Replayed"] = "true"
     return status_info(request, job)
+
+
+@router.post(
+    f"/{PLAN_SEARCH.id}/execution",
+    status_code=201,
+    response_model=StatusInfo,
+    name="execute_plan_search",
+    summary="Plan an ergodic search (asynchronously)",
+    responses=_EXECUTE_RESPONSES,
+)
+def execute_plan_search(
+    body: PlanSearchExecution,
+    request: Request,
+    response: Response,
+    settings: SettingsDep,
+    store: JobStoreDep,
+    dispatcher: DispatcherDep,
+    owner: OwnerDep,
+    idempotency_key: IdempotencyKey = None,
+    prefer: Prefer = None,
+) -> StatusInfo:
+    """Validate the inputs, store the job, dispatch it and answer 201 with ``Location: /jobs/{jobID}``.
+
+    Every execution is asynchronous (``Preference-Applied: respond-async``).
+    """
+    return _execute(PLAN_SEARCH, body.inputs, request, response, settings, store, dispatcher, owner, idempotency_key)
+
+
+@router.post(
+    f"/{INFORMATION_MAP.id}/execution",
+    status_code=201,
+    response_model=StatusInfo,
+    name="execute_information_map",
+    summary="Prepare the information map (asynchronously)",
+    responses=_EXECUTE_RESPONSES,
+)
+def execute_information_map(
+    body: InformationMapExecution,
+    request: Request,
+    response: Response,
+    settings: SettingsDep,
+    store: JobStoreDep,
+    dispatcher: DispatcherDep,
+    owner: OwnerDep,
+    idempotency_key: IdempotencyKey = None,
+    prefer: Prefer = None,
+) -> StatusInfo:
+    """Validate the inputs, store the job, dispatch it and answer 201 with ``Location: /jobs/{jobID}``."""
+    return _execute(
+        INFORMATION_MAP, body.inputs, request, response, settings, store, dispatcher, owner, idempotency_key
+    )
+
+
+@router.post(
+    "/{process_id}/execution",
+    status_code=201,
+    response_model=StatusInfo,
+    name="execute_process",
+    include_in_schema=False,
+)
+def execute_process(
+    process_id: ProcessIdPath,
+    body: ExecuteRequest,
+    request: Request,
+    response: Response,
+    settings: SettingsDep,
+    store: JobStoreDep,
+    dispatcher: DispatcherDep,
+    owner: OwnerDep,
+    idempotency_key: IdempotencyKey = None,
+    prefer: Prefer = None,
+) -> StatusInfo:
+    """Any other process (the internal test process; unknown ids are 404): inputs validated by its model.
+
+    The public processes have their own operations above, with their input schemas in the OpenAPI document.
+    """
+    p = get_process(process_id, settings)
+    if body.response == "raw":
+        raise invalid_field("response", "only 'document' responses are offered")
+    try:
+        inputs = p.inputs_model.model_validate(body.inputs)
+    except ValidationError as exc:
+        raise invalid_input(exc, "inputs") from exc
+    return _execute(p, inputs, request, response, settings, store, dispatcher, owner, idempotency_key)

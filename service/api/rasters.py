@@ -6,17 +6,25 @@ import asyncio
 import shutil
 import uuid
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, Request, Response
+from fastapi import Path as PathParam
 from python_multipart.multipart import MultipartParser, parse_options_header
 from starlette.concurrency import run_in_threadpool
 
 from service.api.deps import ArtifactsDep, JobStoreDep, OwnerDep, SettingsDep, get_owner
 from service.api.links import link, url
-from service.api.models import ProblemDetails, RasterInfo
+from service.api.models import ID_MAX_LENGTH, ProblemDetails, RasterInfo
 from service.jobs.store import JobStore, RasterRecord
-from service.problems import INVALID_INPUT, NO_SUCH_RASTER, PAYLOAD_TOO_LARGE, ServiceError, invalid_field
+from service.problems import (
+    INVALID_INPUT,
+    NO_SUCH_RASTER,
+    PAYLOAD_TOO_LARGE,
+    UNSUPPORTED_MEDIA_TYPE,
+    ServiceError,
+    invalid_field,
+)
 
 router = APIRouter(prefix="/rasters", tags=["rasters"], dependencies=[Depends(get_owner)])
 
@@ -39,6 +47,7 @@ _PROBLEMS: dict[int | str, dict[str, Any]] = {
     401: {"model": ProblemDetails, "description": "missing or invalid API key"},
     404: {"model": ProblemDetails, "description": "no such raster"},
 }
+RasterIdPath = Annotated[str, PathParam(min_length=1, max_length=ID_MAX_LENGTH, description="a raster id (a UUID)")]
 
 
 def too_large(limit: int) -> ServiceError:
@@ -139,7 +148,7 @@ async def _receive_upload(request: Request, path: Path, limit: int) -> _FilePart
     if ctype != b"multipart/form-data" or b"boundary" not in params:
         raise ServiceError(
             415,
-            INVALID_INPUT,
+            UNSUPPORTED_MEDIA_TYPE,
             "Unsupported media type",
             "send the GeoTIFF as multipart/form-data, field 'file'",
         )
@@ -178,9 +187,11 @@ async def _receive_upload(request: Request, path: Path, limit: int) -> _FilePart
     summary="Upload a GeoTIFF orthomosaic",
     openapi_extra=_UPLOAD_BODY,
     responses={
-        **_PROBLEMS,
-        413: {"model": ProblemDetails, "description": "too large"},
-        422: {"model": ProblemDetails, "description": "not a usable GeoTIFF"},
+        401: _PROBLEMS[401],
+        400: {"model": ProblemDetails, "description": "the multipart body is malformed"},
+        413: {"model": ProblemDetails, "description": "larger than ERGOSAR_MAX_UPLOAD_BYTES"},
+        415: {"model": ProblemDetails, "description": "not multipart/form-data"},
+        422: {"model": ProblemDetails, "description": "not a usable GeoTIFF, or no part named 'file'"},
     },
 )
 async def upload_raster(
@@ -229,13 +240,13 @@ def _get(store: JobStore, raster_id: str, owner: str) -> RasterRecord:
     summary="Describe a raster",
     responses=_PROBLEMS,
 )
-def get_raster(raster_id: str, request: Request, store: JobStoreDep, owner: OwnerDep) -> RasterInfo:
+def get_raster(raster_id: RasterIdPath, request: Request, store: JobStoreDep, owner: OwnerDep) -> RasterInfo:
     """Return an uploaded raster's description."""
     return _raster_model(request, _get(store, raster_id, owner))
 
 
 @router.delete("/{raster_id}", status_code=204, name="delete_raster", summary="Delete a raster", responses=_PROBLEMS)
-def delete_raster(raster_id: str, store: JobStoreDep, artifacts: ArtifactsDep, owner: OwnerDep) -> Response:
+def delete_raster(raster_id: RasterIdPath, store: JobStoreDep, artifacts: ArtifactsDep, owner: OwnerDep) -> Response:
     """Delete an uploaded raster (jobs that already ran keep their results)."""
     _get(store, raster_id, owner)
     store.delete_raster(raster_id, owner=owner)

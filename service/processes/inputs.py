@@ -9,22 +9,24 @@ there (absent: all).
 from __future__ import annotations
 
 import math
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, StringConstraints, field_validator, model_validator
 
 from planner.spec import Method as MethodName
 
 
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
 class RasterReference(_Model):
     """A reference to an uploaded raster: ``{"href": "/rasters/{id}"}`` (as ``POST /rasters`` answers)."""
 
     href: str = Field(min_length=1, max_length=2048, examples=["/rasters/5b1f..."])
-    type: str | None = Field(default=None, description="media type, e.g. image/tiff; application=geotiff")
+    type: str | None = Field(
+        default=None, max_length=255, description="media type, e.g. image/tiff; application=geotiff"
+    )
 
     @property
     def raster_id(self) -> str:
@@ -40,8 +42,8 @@ class Motion(_Model):
     """How a robot moves: ``integrator`` (any direction) or ``diff_drive`` (needs ``max_curvature``)."""
 
     model: Literal["integrator", "diff_drive"]
-    max_speed: float = Field(gt=0, description="m/s")
-    max_curvature: float | None = Field(default=None, gt=0, description="1/m (diff_drive only)")
+    max_speed: float = Field(gt=0, le=1000, description="m/s")
+    max_curvature: float | None = Field(default=None, gt=0, le=1000, description="1/m (diff_drive only)")
 
     @model_validator(mode="after")
     def _curvature(self) -> Motion:
@@ -56,7 +58,7 @@ class Sensor(_Model):
     """What a robot sees: ``point`` or ``gaussian`` (footprint ``sigma`` in metres)."""
 
     model: Literal["point", "gaussian"] = "point"
-    sigma: float | None = Field(default=None, gt=0, description="footprint standard deviation, metres")
+    sigma: float | None = Field(default=None, gt=0, le=100_000, description="footprint standard deviation, metres")
     detection_prob: float | None = Field(default=None, gt=0, le=1)
 
     @model_validator(mode="after")
@@ -88,7 +90,7 @@ class ZoneGeometry(_Model):
     """
 
     type: Literal["Polygon", "MultiPolygon", "Point", "MultiPoint"]
-    coordinates: list[Any] = Field(min_length=1, description="GeoJSON coordinates of that type")
+    coordinates: list[Any] = Field(min_length=1, max_length=10_000, description="GeoJSON coordinates of that type")
 
 
 class ZoneProperties(BaseModel):
@@ -97,7 +99,9 @@ class ZoneProperties(BaseModel):
     model_config = ConfigDict(extra="allow")
 
     name: str | None = Field(default=None, max_length=200)
-    robot_types: list[str] | None = Field(default=None, description="team entry names; absent = all")
+    robot_types: list[Annotated[str, StringConstraints(min_length=1, max_length=64)]] | None = Field(
+        default=None, max_length=32, description="team entry names; absent = all"
+    )
 
 
 class StartZone(_Model):
@@ -116,7 +120,7 @@ class StartZones(BaseModel):
     model_config = ConfigDict(extra="allow")
 
     type: Literal["FeatureCollection"]
-    features: list[StartZone] = Field(min_length=1)
+    features: list[StartZone] = Field(min_length=1, max_length=1000)
     crs: dict[str, Any] | None = Field(default=None, description="legacy GeoJSON crs member (honoured)")
 
     @model_validator(mode="after")
@@ -149,16 +153,26 @@ class PlanOptions(_Model):
     """Optional knobs: the planning grid and damage weighting (geo) and the optimiser (planner)."""
 
     planning_grid: int | None = Field(default=None, ge=8, le=1024, description="cells along the longer side")
-    damage_weights: dict[str, float] | None = Field(default=None, description="damage class -> weight")
-    smoothing_m: float | None = Field(default=None, ge=0, description="Gaussian smoothing of the map, metres")
-    background_weight: float | None = Field(default=None, ge=0, description="weight everywhere on the footprint")
+    damage_weights: dict[Annotated[str, StringConstraints(min_length=1, max_length=64)], float] | None = Field(
+        default=None, max_length=64, description="damage class -> weight"
+    )
+    smoothing_m: float | None = Field(
+        default=None, ge=0, le=100_000, description="Gaussian smoothing of the map, metres"
+    )
+    background_weight: float | None = Field(
+        default=None, ge=0, le=1e6, description="weight everywhere on the footprint"
+    )
     label_property: str | None = Field(default=None, max_length=64, description="damage label property name")
     nodata_fill_value: float | None = Field(
         default=None,
+        ge=-1e12,
+        le=1e12,
         description="pixel value of a painted collar around the imagery (e.g. 255 for white corners) treated as "
         "'no imagery' where it touches the raster's border; for mosaics whose alpha or nodata does not mask it",
     )
-    nodata_fill_tolerance: float | None = Field(default=None, ge=0, description="tolerance on nodata_fill_value")
+    nodata_fill_tolerance: float | None = Field(
+        default=None, ge=0, le=1e12, description="tolerance on nodata_fill_value"
+    )
     n_coefficients: int = Field(default=10, ge=2, le=64, description="cosine coefficients per axis")
     max_iterations: int | None = Field(default=None, ge=1, le=100_000)
     levels: int | None = Field(default=None, ge=1, le=6)
@@ -167,7 +181,7 @@ class PlanOptions(_Model):
     refine_top: int | None = Field(default=None, ge=1, le=64)
     region_samples: int | None = Field(default=None, ge=1, le=256)
     heterogeneous: Literal["auto", "spectral", "joint"] | None = None
-    coverage_radius_m: float | None = Field(default=None, gt=0)
+    coverage_radius_m: float | None = Field(default=None, gt=0, le=100_000)
     baseline: bool = Field(default=True, description="also plan with single_random for comparison")
 
     def solver_options(self) -> dict[str, Any]:
@@ -191,7 +205,10 @@ class SceneInputsBase(_Model):
     """Inputs shared by both processes."""
 
     orthomosaic: RasterReference
-    damage: Any = Field(description="damage polygons inline: CRASAR list, GeoJSON FeatureCollection or xBD")
+    damage: Any = Field(
+        description="damage polygons inline: CRASAR list, GeoJSON FeatureCollection or xBD",
+        json_schema_extra={"anyOf": [{"type": "array", "items": {"type": "object"}}, {"type": "object"}]},
+    )
     options: PlanOptions = Field(default_factory=PlanOptions)
 
     @field_validator("damage")
@@ -207,12 +224,12 @@ class PlanSearchInputs(SceneInputsBase):
 
     start_zones: StartZones
     team: list[TeamEntry] = Field(min_length=1, max_length=32)
-    horizon_s: float = Field(gt=0, description="length of the plan, seconds")
-    dt_s: float = Field(default=1.0, gt=0, description="seconds between trajectory samples")
+    horizon_s: float = Field(gt=0, le=1e7, description="length of the plan, seconds")
+    dt_s: float = Field(default=1.0, gt=0, le=1e6, description="seconds between trajectory samples")
     method: MethodName = "multi_optimized"
     seed: int = Field(default=0, ge=0, le=2**32 - 1)
-    starts: list[list[float]] | None = Field(
-        default=None, description="method 'fixed' only: one [lon, lat] per robot in team order"
+    starts: list[Annotated[list[float], Field(min_length=2, max_length=3)]] | None = Field(
+        default=None, max_length=2048, description="method 'fixed' only: one [lon, lat] per robot in team order"
     )
 
     @property
@@ -260,7 +277,9 @@ class InformationMapInputs(SceneInputsBase):
     """Inputs of ``information-map``: the map and, with start zones and team names, the candidate sets."""
 
     start_zones: StartZones | None = None
-    team_names: list[str] | None = Field(default=None, description="team entry names; default: from zones")
+    team_names: list[Annotated[str, StringConstraints(min_length=1, max_length=64)]] | None = Field(
+        default=None, max_length=32, description="team entry names; default: from zones"
+    )
 
     def names(self) -> list[str]:
         """Return the team names the scene is built for."""

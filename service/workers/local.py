@@ -61,7 +61,7 @@ class LocalDispatcher:
 
     def _spawn(self, index: int) -> subprocess.Popen[bytes]:
         env = single_thread_env()
-        env[SETTINGS_ENV] = self.settings.model_dump_json()
+        env[SETTINGS_ENV] = self.settings.model_dump_json(exclude={"api_keys"})  # workers need no keys
         proc = subprocess.Popen(
             [sys.executable, "-m", "service.workers.local", str(index)],
             stdin=subprocess.PIPE,

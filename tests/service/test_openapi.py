@@ -19,7 +19,7 @@ COMMITTED = REPO / "openapi" / "openapi.json"
 OPERATION_IDS = {
     "get_landing_page", "get_conformance", "get_health", "get_openapi", "get_docs",
     "upload_raster", "get_raster", "delete_raster",
-    "list_processes", "get_process", "execute_process",
+    "list_processes", "get_process", "execute_plan_search", "execute_information_map",
     "list_jobs", "get_job", "dismiss_job", "get_job_results", "get_information_map",
 }  # fmt: skip
 
@@ -53,7 +53,7 @@ def test_operation_ids_and_model_names_are_stable() -> None:
     for item in doc["paths"].values():
         for op in item.values():
             for code, resp in op["responses"].items():
-                if code.startswith(("4", "5")):
+                if code.startswith(("4", "5")) and (op["operationId"], code) != ("get_health", "503"):
                     assert list(resp["content"]) == ["application/problem+json"], (op["operationId"], code)
 
 
@@ -79,7 +79,7 @@ def test_generated_client_runs_a_job(server: Server, tmp_path: Path) -> None:
     try:
         client_mod = importlib.import_module("ergosar_client")
         upload_raster = importlib.import_module("ergosar_client.api.rasters.upload_raster")
-        execute_process = importlib.import_module("ergosar_client.api.processes.execute_process")
+        execute = importlib.import_module("ergosar_client.api.processes.execute_plan_search")
         get_job = importlib.import_module("ergosar_client.api.jobs.get_job")
         get_job_results = importlib.import_module("ergosar_client.api.jobs.get_job_results")
         models = importlib.import_module("ergosar_client.models")
@@ -92,10 +92,8 @@ def test_generated_client_runs_a_job(server: Server, tmp_path: Path) -> None:
             raster = upload_raster.sync(client=client, body=body)
             assert isinstance(raster, models.RasterInfo), raster
             inputs = scene_inputs(list(raster.bounds_wgs84), f"/rasters/{raster.id}")
-            request = models.ExecuteRequest(inputs=models.ExecuteRequestInputs.from_dict(inputs))
-            status = execute_process.sync(
-                "plan-search", client=client, body=request, prefer="respond-async", idempotency_key="gen-1"
-            )
+            request = models.PlanSearchExecution(inputs=models.PlanSearchInputs.from_dict(inputs))
+            status = execute.sync(client=client, body=request, prefer="respond-async", idempotency_key="gen-1")
             assert isinstance(status, models.StatusInfo), status
             job_id = status.job_id
 

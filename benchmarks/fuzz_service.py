@@ -45,6 +45,7 @@ def main(argv: list[str] | None = None) -> int:
     # one: hypothesis describes strategies with ast.parse, which CPython 3.11.7 cannot run in two threads at once
     parser.add_argument("--workers", default="1", help="schemathesis workers")
     parser.add_argument("--no-report", action="store_true", help="do not write docs/benchmarks.md")
+    parser.add_argument("--server-log", type=Path, default=None, help="keep the server's log here")
     args = parser.parse_args(argv)
     tmp = Path(tempfile.mkdtemp(prefix="ergosar-fuzz-"))
     port = free_port()
@@ -108,8 +109,13 @@ def main(argv: list[str] | None = None) -> int:
     )
     if not args.no_report:
         write_section("fuzz", md, command=f"python benchmarks/fuzz_service.py --seconds {args.seconds}")
+    log_text = (tmp / "server.log").read_text(errors="replace")
+    tracebacks = log_text.count("Traceback")
+    print(f"server log: {tracebacks} tracebacks, {log_text.count(' 500 ')} responses 500")
+    if args.server_log is not None:
+        shutil.copy(tmp / "server.log", args.server_log)
     shutil.rmtree(tmp, ignore_errors=True)
-    return proc.returncode
+    return proc.returncode or (1 if tracebacks else 0)
 
 
 if __name__ == "__main__":

@@ -41,6 +41,9 @@ class Settings(BaseSettings):
     worker_nice: int = Field(
         default=10, ge=0, le=19, description="niceness of job processes: the API stays responsive under load"
     )
+    worker_idle: bool = Field(
+        default=True, description="job processes run under SCHED_IDLE (Linux): only on cores the API leaves idle"
+    )
     max_upload_bytes: int = Field(default=2 * 1024**3, ge=1, description="largest accepted raster upload")
     max_request_bytes: int = Field(
         default=64 * 1024**2, ge=1024, description="largest JSON request body (inline damage included)"

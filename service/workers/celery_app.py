@@ -13,6 +13,7 @@ import threading
 from typing import Any
 
 from celery import Celery
+from celery.signals import worker_process_init
 
 from service.jobs.store import JobStore
 from service.settings import Settings, get_settings
@@ -40,6 +41,13 @@ def make_celery(settings: Settings) -> Celery:
         task_send_sent_event=False,
         worker_enable_remote_control=False,
     )
+
+    @worker_process_init.connect(weak=False, dispatch_uid="ergosar-lower-priority")  # type: ignore[untyped-decorator]  # Celery is untyped
+    def _lower_priority(**_: Any) -> None:
+        # each prefork child that runs jobs; the parent (broker connection, supervision) keeps its priority
+        from service.workers.runtime import lower_priority
+
+        lower_priority(settings.worker_nice, idle=settings.worker_idle)
 
     @app.task(name=TASK_NAME, bind=True, ignore_result=True)  # type: ignore[untyped-decorator]  # Celery is untyped
     def run_job_task(self: Any, job_id: str) -> str | None:

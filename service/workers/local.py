@@ -170,7 +170,7 @@ def main(argv: list[str] | None = None) -> int:
     settings = Settings.model_validate_json(os.environ[SETTINGS_ENV])
     from service.workers.runtime import lower_priority, preload
 
-    lower_priority(settings.worker_nice)
+    lower_priority(settings.worker_nice, idle=settings.worker_idle)
     preload()
     # the job machinery is imported here, in the worker process only: the API imports this module for
     # LocalDispatcher and does not need it

@@ -8,13 +8,29 @@ import os
 logger = logging.getLogger("ergosar.worker")
 
 
-def lower_priority(increment: int) -> None:
-    """Run this process at a lower CPU priority (planning yields to the API's requests)."""
+def lower_priority(increment: int, *, idle: bool = True) -> None:
+    """Run this process at a lower CPU priority, so planning yields the cores to the API's requests.
+
+    Parameters
+    ----------
+    increment
+        Added to the niceness (0 leaves it).
+    idle
+        Also move the process to the ``SCHED_IDLE`` policy (Linux): it then runs only when no normal
+        process wants the core, and a request that wakes the API preempts it at once. Threads started
+        later (the heartbeat) and child processes inherit the policy. Planning still gets every idle
+        cycle, and a heartbeat needs well under a millisecond of CPU per beat.
+    """
     if increment > 0:
         try:
             os.nice(increment)
         except OSError:  # pragma: no cover - not permitted
             logger.warning("could not lower the worker's priority")
+    if idle and hasattr(os, "SCHED_IDLE"):
+        try:
+            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+        except OSError:  # pragma: no cover - not permitted (some container runtimes)
+            logger.warning("could not move the worker to SCHED_IDLE")
 
 
 def preload() -> None:

@@ -216,6 +216,8 @@ def test_sigkill_a_worker_mid_job(deployment: Deployment, raster: dict[str, Any]
         job = _execute(c, _long_inputs(raster))
         wait_until(lambda: c.get(f"/jobs/{job['jobID']}").json()["progress"] > 12, 60, "planning to start")
         pid = deployment.worker_pid(job["jobID"])
+        # planning runs at the lowest CPU priority (the API's requests preempt it), in both modes
+        assert os.sched_getscheduler(pid) == os.SCHED_IDLE and os.getpriority(os.PRIO_PROCESS, pid) >= 10
         os.kill(pid, signal.SIGKILL)
         done = wait_status(c, job["jobID"], TERMINAL, 180)
         assert done["status"] == "successful", done

@@ -164,7 +164,8 @@ def test_settings_from_environment(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("ERGOSAR_BROKER_URL", "redis://127.0.0.1:6379/5")
     try:
         s = get_settings()
-        assert s.api_keys == ["alpha", "beta"] and s.worker_count == 3 and s.distributed
+        assert [k.get_secret_value() for k in s.api_keys] == ["alpha", "beta"]
+        assert s.worker_count == 3 and s.distributed and "alpha" not in repr(s)
         assert get_settings() is s
     finally:
         get_settings.cache_clear()

@@ -33,6 +33,11 @@ import httpx
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from report import write_section  # noqa: E402
+
+POLL_TARGET_MS = 50.0
+SUBMIT_TARGET_MS = 300.0
 ATLANTA = REPO.parent / "shared" / "data" / "real" / "atlanta"
 RASTER = ATLANTA / "panchromatic.tif"
 DAMAGE = ATLANTA / "buildings.geojson"
@@ -421,6 +426,40 @@ def render(tp: list[dict[str, Any]], loads: list[dict[str, Any]], damage_kb: flo
     return "\n".join(lines)
 
 
+def _verdict(values: list[float], target: float) -> str:
+    worst = max(values)
+    runs = " / ".join(f"{v:.1f}" for v in values)
+    if worst < target:
+        return f"{runs}: **met** in every run (worst {worst:.1f} ms, {target / worst:.1f}x under {target:.0f} ms)"
+    met = sum(v < target for v in values)
+    return (
+        f"{runs}: **missed** in {len(values) - met} of {len(values)} runs (worst {worst:.1f} ms, "
+        f"{worst / target:.2f}x the {target:.0f} ms target)"
+    )
+
+
+def targets(loads: list[dict[str, Any]]) -> str:
+    """The targets of issue 9, flat out with the workers planning: one line per mode over all runs."""
+    lines = ["### Targets (flat out, 32 clients, workers planning)", ""]
+    for mode in dict.fromkeys(ld["mode"] for ld in loads):
+        runs = [ld for ld in loads if ld["mode"] == mode]
+        lines.append(
+            f"- {mode}, status polling p99 < {POLL_TARGET_MS:.0f} ms, runs "
+            + _verdict([ld["poll_p99_ms"] for ld in runs], POLL_TARGET_MS)
+        )
+        lines.append(
+            f"- {mode}, submission p99 < {SUBMIT_TARGET_MS:.0f} ms (Atlanta damage inline), runs "
+            + _verdict([ld["submit_p99_ms"] for ld in runs], SUBMIT_TARGET_MS)
+        )
+        lost = sum(ld["lost"] for ld in runs)
+        dup = sum(ld["duplicates"] for ld in runs)
+        lines.append(
+            f"- {mode}, nothing lost: {sum(ld['accepted'] for ld in runs)} accepted, {lost} lost, "
+            f"{dup} listed twice over {len(runs)} runs"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=None, help="write the markdown table here")
@@ -432,6 +471,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--jobs", type=int, default=6, help="jobs per worker count in the throughput run")
     parser.add_argument("--workers", default="1,2", help="worker counts for the throughput run")
     parser.add_argument("--api-workers", type=int, default=1, help="HTTP server processes in the load run")
+    parser.add_argument("--runs", type=int, default=3, help="load runs per mode (each a fresh server)")
+    parser.add_argument("--no-report", action="store_true", help="do not write the section of docs/benchmarks.md")
     parser.add_argument(
         "--mode", choices=["embedded", "distributed", "both"], default="embedded",
         help="distributed needs PostgreSQL (ERGOSAR_BENCH_PG_URL) and Redis (ERGOSAR_BENCH_REDIS_URL)",
@@ -457,11 +498,16 @@ def main(argv: list[str] | None = None) -> int:
                 args.submit_interval,
             )
             for m in modes
+            for _ in range(args.runs)
         ]
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    table = render(tp, loads, DAMAGE.stat().st_size / 1024)
+    body = render(tp, loads, DAMAGE.stat().st_size / 1024).replace("\n## ", "\n### ")
+    table = body.replace("# Service benchmark", "## Service", 1) + "\n" + targets(loads)
     print(table)
+    if not args.no_report:
+        command = "make bench-service" if len(sys.argv) <= 3 else "python " + " ".join(sys.argv)
+        write_section("service", table, command=command)
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(table + "\n", encoding="utf-8")

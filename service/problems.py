@@ -14,6 +14,7 @@ The API's handlers (:mod:`service.api.handlers`) add the framework's own request
 
 from __future__ import annotations
 
+import errno
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -38,6 +39,9 @@ IDEMPOTENCY_CONFLICT = _URN + "idempotency-conflict"
 INTERNAL = _URN + "internal"
 WORKER_LOST = _URN + "worker-lost"
 PLANNING_FAILED = _URN + "planning-failed"
+STORAGE_FULL = _URN + "storage-full"
+_FULL_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG})
+_FULL_MESSAGES = ("no space left on device", "disk quota exceeded", "database or disk is full")
 
 ERROR_TABLE: Mapping[type[BaseException], tuple[int, str, str]] = {
     # geo: bad rasters, polygons, CRSs are the client's input
@@ -144,10 +148,40 @@ def table_entry(exc: BaseException) -> tuple[type[BaseException], tuple[int, str
     return None
 
 
+def storage_full(exc: BaseException) -> bool:
+    """True when ``exc`` (or an exception it was raised from) says the disk or a quota is full.
+
+    Python raises ``OSError`` with ``ENOSPC``; GDAL (through rasterio) and SQLite only say so in words.
+    """
+    seen: set[int] = set()
+    current: BaseException | None = exc
+    while current is not None and id(current) not in seen:
+        seen.add(id(current))
+        if isinstance(current, OSError) and current.errno in _FULL_ERRNOS:
+            return True
+        if any(m in str(current).lower() for m in _FULL_MESSAGES):
+            return True
+        current = current.__cause__ or current.__context__
+    return False
+
+
+def storage_full_problem() -> Problem:
+    """The 507 problem of a full artifact store (the service keeps running; nothing partial is kept)."""
+    return Problem(
+        507,
+        STORAGE_FULL,
+        "Storage full",
+        "the service's storage is full, so the result could not be written; ask the operator to free space "
+        "(or raise the volume's size), then submit again",
+    )
+
+
 def problem_for_exception(exc: BaseException) -> Problem:
     """Return the problem document for any exception (the one mapping used by the API and the jobs)."""
     if isinstance(exc, ServiceError):
         return exc.problem
+    if storage_full(exc):
+        return storage_full_problem()
     if isinstance(exc, pydantic.ValidationError):
         return validation_problem(exc.errors())
     found = table_entry(exc)

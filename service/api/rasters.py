@@ -24,6 +24,8 @@ from service.problems import (
     UNSUPPORTED_MEDIA_TYPE,
     ServiceError,
     invalid_field,
+    storage_full,
+    storage_full_problem,
 )
 
 router = APIRouter(prefix="/rasters", tags=["rasters"], dependencies=[Depends(get_owner)])
@@ -172,6 +174,9 @@ async def _receive_upload(request: Request, path: Path, limit: int) -> _FilePart
         part.close()
         if isinstance(exc, ServiceError):
             raise
+        if storage_full(exc):
+            problem = storage_full_problem()
+            raise ServiceError(problem.status, problem.type, problem.title, problem.detail) from exc
         raise ServiceError(400, INVALID_INPUT, "Bad request", "the multipart body is malformed") from exc
     part.close()
     if not part.found:
@@ -189,6 +194,7 @@ async def _receive_upload(request: Request, path: Path, limit: int) -> _FilePart
     responses={
         401: _PROBLEMS[401],
         400: {"model": ProblemDetails, "description": "the multipart body is malformed"},
+        507: {"model": ProblemDetails, "description": "the service's storage is full"},
         413: {"model": ProblemDetails, "description": "larger than ERGOSAR_MAX_UPLOAD_BYTES"},
         415: {"model": ProblemDetails, "description": "not multipart/form-data"},
         422: {"model": ProblemDetails, "description": "not a usable GeoTIFF, or no part named 'file'"},

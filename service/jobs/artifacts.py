@@ -60,12 +60,12 @@ class ArtifactStore:
         """Remove a job's outputs if they exist."""
         shutil.rmtree(self.job_dir(job_id), ignore_errors=True)
 
-    def writable(self) -> bool:
-        """Return True when the root exists and is writable."""
+    def writable(self, min_free_bytes: int = 1024 * 1024) -> bool:
+        """Return True when the root exists, is writable and has at least ``min_free_bytes`` free."""
         probe = self.root / ".probe"
         try:
-            probe.write_bytes(b"")
+            probe.write_bytes(b"\0" * 512)
             probe.unlink()
-            return True
+            return shutil.disk_usage(self.root).free >= min_free_bytes
         except OSError:
             return False

@@ -13,7 +13,7 @@ import threading
 from service.jobs.artifacts import ArtifactStore
 from service.jobs.context import JobCancelledError, JobContext, worker_name
 from service.jobs.store import JobStatus, JobStore
-from service.problems import problem_for_exception
+from service.problems import STORAGE_FULL, problem_for_exception
 from service.processes import get_process
 from service.settings import Settings
 
@@ -81,6 +81,8 @@ def run_job(
                 logger.error("job %s failed", job_id, exc_info=exc)
             else:
                 logger.info("job %s failed: %s", job_id, problem.detail)
+            if problem.type == STORAGE_FULL:  # what was written is partial: give the space back
+                artifacts.delete_job(job_id)
             store.fail(job_id, lease, problem.to_dict(f"/jobs/{job_id}"), message=problem.detail)
             return "failed"
         ctx.stop()

@@ -274,6 +274,8 @@ def test_api_keys(tmp_path: Path) -> None:
             wait_status(one, job["jobID"], {"successful"}, 20)
     finally:
         srv.stop()
+    log = srv.proc.log.read_text(errors="replace") if srv.proc else ""
+    assert "key-one" not in log and "key-two" not in log and "wrong" not in log, "API keys are never logged"
 
 
 def test_several_api_processes_share_one_worker_pool(tmp_path: Path) -> None:

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import asyncio
 import uuid
 from pathlib import Path
 
+import httpx
 import pytest
-from fastapi.testclient import TestClient
 
 from service.api.deps import owner_of_key
 from service.app import create_app
@@ -37,20 +38,20 @@ def test_api_keys_are_secrets(monkeypatch: pytest.MonkeyPatch) -> None:
     assert len(owner) == 32 and "very-secret" not in owner and owner != owner_of_key("very-secret-2")
 
 
-def _preflight(app_settings: Settings) -> dict[str, str]:
-    client = TestClient(create_app(app_settings))  # no lifespan: CORS answers before any route
-    r = client.options(
-        "/processes",
-        headers={"Origin": "https://gis.example", "Access-Control-Request-Method": "POST"},
-    )
-    return {k.lower(): v for k, v in r.headers.items()}
+def _preflight(app_settings: Settings, origin: str = "https://gis.example") -> dict[str, str]:
+    async def _go() -> httpx.Response:
+        # no lifespan: CORS answers before any route
+        transport = httpx.ASGITransport(app=create_app(app_settings))
+        async with httpx.AsyncClient(transport=transport, base_url="http://ergosar.test") as client:
+            return await client.options(
+                "/processes", headers={"Origin": origin, "Access-Control-Request-Method": "POST"}
+            )
+
+    return {k.lower(): v for k, v in asyncio.run(_go()).headers.items()}
 
 
 def test_cors_is_off_by_default_and_configurable(tmp_path: Path) -> None:
-    off = _preflight(Settings(data_dir=tmp_path))
-    assert "access-control-allow-origin" not in off
-    on = _preflight(Settings(data_dir=tmp_path, cors_origins="https://gis.example"))  # type: ignore[arg-type]
-    assert on["access-control-allow-origin"] == "https://gis.example"
-    other = TestClient(create_app(Settings(data_dir=tmp_path, cors_origins="https://gis.example")))  # type: ignore[arg-type]
-    r = other.options("/processes", headers={"Origin": "https://evil.example", "Access-Control-Request-Method": "GET"})
-    assert "access-control-allow-origin" not in {k.lower() for k in r.headers}
+    assert "access-control-allow-origin" not in _preflight(Settings(data_dir=tmp_path))
+    on = Settings(data_dir=tmp_path, cors_origins="https://gis.example")  # type: ignore[arg-type]
+    assert _preflight(on)["access-control-allow-origin"] == "https://gis.example"
+    assert "access-control-allow-origin" not in _preflight(on, "https://evil.example")

@@ -9,11 +9,13 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI
 from fastapi.middleware.cors import CORSMiddleware
 from fastapi.routing import APIRoute
+from fastapi.staticfiles import StaticFiles
 
 import geo
-from service.api import core, jobs, processes, rasters, results
+from service.api import core, jobs, processes, rasters, results, views
 from service.api.handlers import BodyLimitMiddleware, add_exception_handlers
 from service.api.openapi import install as install_openapi
+from service.api.viewer import STATIC_DIR, missing_assets
 from service.jobs.artifacts import ArtifactStore
 from service.jobs.store import JobStore
 from service.settings import Settings, get_settings
@@ -76,6 +78,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(processes.router)
     app.include_router(jobs.router)
     app.include_router(results.router)
+    app.include_router(views.public)
+    app.include_router(views.router)
+    if missing_assets():
+        logger.warning("viewer / API-docs assets missing (%s): run 'make viewer-assets'", missing_assets())
+    app.mount("/static", StaticFiles(directory=STATIC_DIR, check_dir=False), name="static")
     # the upload streams to disk under its own limit (ERGOSAR_MAX_UPLOAD_BYTES); every other body is JSON
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_request_bytes, exempt=(("POST", "/rasters"),))
     if settings.cors_origins:

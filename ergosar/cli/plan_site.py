@@ -1,6 +1,7 @@
 """``ergosar plan-site``: prepare (see :mod:`ergosar.cli.prepare`), plan and georeference the trajectories.
 
-Writes what ``prepare`` writes, then ``DIR/plan.json``, ``DIR/trajectories.geojson``, ``DIR/starts.geojson``
+Writes what ``prepare`` writes, then ``DIR/plan.json``, ``DIR/trajectories.geojson``, ``DIR/starts.geojson``,
+``DIR/layers.json`` (read by ``ergosar export`` and ``ergosar plot``), ``DIR/metrics.json`` (coverage over time)
 and, unless ``--export none``, ``DIR/qgc/robot-<i>-<type>.plan``, ``DIR/plan.kml``, ``DIR/plan.gpx`` and
 ``DIR/plan.gpkg``.
 
@@ -13,7 +14,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from ergosar.cli.options import Subparsers, add_site_options, fail, planner_progress, show_progress
 from ergosar.cli.prepare import prepare_site
@@ -38,23 +39,39 @@ def register(sub: Subparsers) -> None:
     q.set_defaults(func=run)
 
 
-def _exports(
-    out: Path, wanted: set[str], scene: Scene, spec: ProblemSpec, result: PlanResult, altitude_m: float
-) -> None:
-    from geo import export
-    from geo.io import write_geopackage, write_json_file, write_text_file
+def _team_entries(args: argparse.Namespace) -> list[dict[str, Any]]:
+    """The team file's entries (for their ``vehicle`` members), ``--altitude-m`` for aerial ones without one."""
+    from geo.io import read_team_file
 
+    raw = read_team_file(args.team)
+    team = raw if isinstance(raw, list) else (raw.get("team") if isinstance(raw, dict) else None) or []
+    out = []
+    for t in team:
+        if isinstance(t, dict):
+            if (t.get("motion") or {}).get("model") != "diff_drive":
+                t = {**t, "vehicle": {"altitude_m": args.altitude_m, **(t.get("vehicle") or {})}}
+            out.append(t)
+    return out
+
+
+def _exports(out: Path, wanted: set[str], scene: Scene, spec: ProblemSpec, result: PlanResult, team: list[Any]) -> None:
+    """Write ``layers.json`` (what ``ergosar export`` / ``ergosar plot`` read), ``metrics.json`` and the formats."""
+    import planner
+    from geo import export
+    from geo.io import write_json_file, write_text_file
+    from geo.layers import build_layers
+
+    layers = build_layers(scene, spec, result, team=team)
+    write_json_file(out / "layers.json", layers.to_dict())
+    write_json_file(out / "metrics.json", {"coverage": planner.evaluate_plan(spec, result).to_dict()})
     if "qgc" in wanted:
         (out / "qgc").mkdir(exist_ok=True)
-        for name, doc in export.qgc_plans(scene, spec, result, altitude_m=altitude_m).items():
+        for name, doc in export.qgc_plans(layers).items():
             write_json_file(out / "qgc" / name, doc, indent=1)
             write_text_file(out / "qgc" / (name.removesuffix(".plan") + ".waypoints"), export.qgc_wpl(doc))
-    if "kml" in wanted:
-        write_text_file(out / "plan.kml", export.to_kml(scene, spec, result))
-    if "gpx" in wanted:
-        write_text_file(out / "plan.gpx", export.to_gpx(scene, spec, result))
-    if "gpkg" in wanted:
-        write_geopackage(out / "plan.gpkg", export.geopackage_layers(scene, spec, result))
+    for fmt in ("kml", "gpx", "gpkg"):
+        if fmt in wanted:
+            export.write_export(layers, fmt, out)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -84,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
     unknown = wanted - {"qgc", "kml", "gpx", "gpkg"}
     if unknown:
         return fail("plan-site", f"unknown --export format(s) {sorted(unknown)}; use qgc, kml, gpx, gpkg")
-    _exports(out, wanted, scene, spec, result, args.altitude_m)
+    _exports(out, wanted, scene, spec, result, _team_entries(args))
     print(
         f"ergosar plan-site: {result.status}, ergodic metric {result.ergodic_metric:.4e} "
         f"(normalised {result.ergodic_metric_normalized:.4e}) -> "

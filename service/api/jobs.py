@@ -24,6 +24,8 @@ MAX_OFFSET = 1_000_000
 """Largest ``offset`` of ``GET /jobs`` (keeps every number the database sees far from integer overflow)."""
 _STATUS_LIST = "(" + "|".join(STATUSES) + ")"
 JobIdPath = Annotated[str, Path(min_length=1, max_length=ID_MAX_LENGTH, description="a job id (a UUID)")]
+VIEW_REL = "alternate"
+"""Relation of the link to a plan's map viewer (``text/html``)."""
 
 
 def status_info(request: Request, job: JobRecord) -> StatusInfo:
@@ -31,6 +33,8 @@ def status_info(request: Request, job: JobRecord) -> StatusInfo:
     links = [link(request, f"/jobs/{job.id}", "self", title="status")]
     if job.status == SUCCESSFUL:
         links.append(link(request, f"/jobs/{job.id}/results", RESULTS_REL, title="results"))
+        if job.process_id == "plan-search":
+            links.append(link(request, f"/jobs/{job.id}/view", VIEW_REL, "text/html", title="map viewer"))
     return StatusInfo(
         jobID=job.id,
         processID=job.process_id,

@@ -8,7 +8,7 @@ export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: viewer-assets install run test test-container test-qgis lint format pytest bench bench-planner bench-geo bench-service bench-experiment openapi clean
+.PHONY: viewer-assets install run test test-container test-qgis lint format pytest bench bench-planner bench-geo bench-service bench-experiment fuzz-api openapi clean
 
 install: $(VENV)/.installed
 
@@ -78,6 +78,10 @@ bench-service: install
 bench-experiment: install
 	mkdir -p bench-results
 	$(PY) benchmarks/bench_experiment.py --out bench-results/experiment
+
+# schemathesis for 120 s against a live server (every check, stateful); writes the section `fuzz` of docs/benchmarks.md
+fuzz-api: install
+	$(PY) benchmarks/fuzz_service.py --seconds 120
 
 openapi: install
 	$(VENV)/bin/ergosar openapi openapi/openapi.json

@@ -33,14 +33,14 @@ def small_disk(tmp_path: Path) -> Iterator[Path]:
 
 def _fill(path: Path) -> None:
     """Write zeros into ``path`` until the file system is full."""
-    chunk = b"\0" * 65536
-    with path.open("wb") as fh:
-        try:
-            while True:
-                fh.write(chunk)
-                fh.flush()
-        except OSError:
-            pass
+    with path.open("wb", buffering=0) as fh:
+        for size in (1 << 20, 1 << 16, 1 << 12, 1):  # down to the last byte: small files must not fit
+            chunk = b"\1" * size
+            try:
+                while True:
+                    fh.write(chunk)
+            except OSError:
+                continue
 
 
 def _map_inputs(raster: dict) -> dict:

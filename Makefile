@@ -17,7 +17,7 @@ UV_COMPILE = $(VENV)/bin/uv pip compile --quiet --generate-hashes $(LOCK_TARGET)
 # the build backend (pyproject's [build-system] requires) is locked too: the project installs without isolation
 BUILD_REQUIRES = $(PY) -c "import tomllib; print(*tomllib.load(open('pyproject.toml', 'rb'))['build-system']['requires'], sep='\n')"
 
-.PHONY: viewer-assets install lock lock-upgrade base-image run test test-container test-qgis lint format pytest bench bench-planner bench-geo bench-service bench-experiment openapi clean
+.PHONY: viewer-assets install lock lock-upgrade base-image run test test-container test-qgis lint format pytest bench bench-planner bench-geo bench-service bench-experiment fuzz-api openapi clean
 
 install: $(VENV)/.installed
 
@@ -114,6 +114,10 @@ bench-service: install
 bench-experiment: install
 	mkdir -p bench-results
 	$(PY) benchmarks/bench_experiment.py --out bench-results/experiment
+
+# schemathesis for 120 s against a live server (every check, stateful); writes the section `fuzz` of docs/benchmarks.md
+fuzz-api: install
+	$(PY) benchmarks/fuzz_service.py --seconds 120
 
 openapi: install
 	$(VENV)/bin/ergosar openapi openapi/openapi.json

@@ -8,15 +8,42 @@ export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: viewer-assets install run test test-container test-qgis lint format pytest bench bench-planner bench-geo bench-service bench-experiment openapi clean
+# The lock files (uv pip compile --generate-hashes, for CPython 3.11 on Linux x86_64): dev.txt is what
+# make install and CI install, runtime.txt (the same versions, without the dev and plot extras) the image's.
+LOCK_DEV := requirements/dev.txt
+LOCK_RUNTIME := requirements/runtime.txt
+LOCK_TARGET := --python-version 3.11 --python-platform x86_64-manylinux_2_28
+UV_COMPILE = $(VENV)/bin/uv pip compile --quiet --generate-hashes $(LOCK_TARGET) --custom-compile-command 'make lock'
+# the build backend (pyproject's [build-system] requires) is locked too: the project installs without isolation
+BUILD_REQUIRES = $(PY) -c "import tomllib; print(*tomllib.load(open('pyproject.toml', 'rb'))['build-system']['requires'], sep='\n')"
+
+.PHONY: viewer-assets install lock lock-upgrade base-image run test test-container test-qgis lint format pytest bench bench-planner bench-geo bench-service bench-experiment fuzz-api openapi clean
 
 install: $(VENV)/.installed
 
-$(VENV)/.installed: pyproject.toml
+# a changed lock makes a new venv, so nothing the lock no longer names is left in it
+$(VENV)/.locked: $(LOCK_DEV)
+	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info[:2] == (3, 11) else f"$(LOCK_DEV) is locked for CPython 3.11, $(PYTHON) is {sys.version.split()[0]}: make PYTHON=python3.11 ...")'
+	rm -rf $(VENV)
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[dev]'
+	$(PY) -m pip install -q --require-hashes -r $(LOCK_DEV)
 	touch $@
+
+$(VENV)/.installed: $(VENV)/.locked pyproject.toml
+	$(PY) -m pip install -q --no-deps --no-build-isolation -e .
+	touch $@
+
+# re-resolve after a change of pyproject's dependencies, keeping every pin that still fits;
+# lock-upgrade takes the newest releases the ranges allow. Then commit requirements/ and run make install.
+# An unchanged lock keeps its time stamp, so it does not make a new venv.
+lock: $(VENV)/.locked
+	cp -p $(LOCK_DEV) $(LOCK_DEV).before && cp -p $(LOCK_RUNTIME) $(LOCK_RUNTIME).before
+	$(BUILD_REQUIRES) | $(UV_COMPILE) $(UPGRADE) pyproject.toml - --extra dev -o $(LOCK_DEV)
+	$(BUILD_REQUIRES) | $(UV_COMPILE) pyproject.toml - -c $(LOCK_DEV) -o $(LOCK_RUNTIME)
+	for f in $(LOCK_DEV) $(LOCK_RUNTIME); do cmp -s $$f $$f.before && touch -r $$f.before $$f; rm -f $$f.before; done
+
+lock-upgrade:
+	$(MAKE) lock UPGRADE=--upgrade
 
 # the viewer's and /docs' front-end assets: Leaflet and swagger-ui-dist from the npm registry (package-lock.json),
 # copied with src/ into service/api/viewer/static/ (gitignored, served at /static); a no-op when up to date
@@ -36,9 +63,18 @@ test: install lint pytest
 pytest: install
 	$(PY) -m pytest
 
-# builds the image with podman from a local Debian base (see ../shared/docs/container-testing.md)
-test-container: install
-	ERGOSAR_TEST_CONTAINER=1 $(PY) -m pytest -m container tests/service/test_container.py
+# the Debian base image the Dockerfiles start FROM, made locally with debootstrap when podman lacks it
+base-image:
+	bash docker/base-image.sh
+
+# builds the images with podman, runs the image alone and docker/compose.yaml with podman-compose (minutes;
+# not part of make test). Needs podman, runc and debootstrap: base-image installs them as root with apt-get.
+# Image sizes and cold starts go into docs/benchmarks.md (section container).
+test-container: install base-image
+	mkdir -p bench-results
+	rm -f bench-results/container.json
+	ERGOSAR_CONTAINER_METRICS=bench-results/container.json $(PY) -m pytest -m container tests/service/test_container.py
+	$(PY) benchmarks/report_container.py bench-results/container.json
 
 # opt-in, like test-container: Debian's QGIS 3 (python3-qgis, installed when missing: minutes) loads a real
 # job's GeoJSON, GeoPackage layers and information map, run by the system Python headless
@@ -80,6 +116,10 @@ bench-service: install
 bench-experiment: install
 	mkdir -p bench-results
 	$(PY) benchmarks/bench_experiment.py --out bench-results/experiment
+
+# schemathesis for 120 s against a live server (every check, stateful); writes the section `fuzz` of docs/benchmarks.md
+fuzz-api: install
+	$(PY) benchmarks/fuzz_service.py --seconds 120
 
 openapi: install
 	$(VENV)/bin/ergosar openapi openapi/openapi.json

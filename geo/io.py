@@ -13,9 +13,11 @@ Rasters come from strangers (see ``service-conventions.md``), so every open here
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
+import shutil
 import warnings
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
@@ -455,6 +457,26 @@ def read_valid_mask(
     return info, mask.astype(np.uint8), transform
 
 
+def _check_written(path: Path) -> None:
+    """Read a GeoTIFF just written back; raise ``OSError`` if it is not whole.
+
+    GDAL reports a failed write (a full disk) on its own error channel only, while closing the file, so a
+    write that "succeeded" can leave an empty or truncated file. The errno is ``ENOSPC`` when the file
+    system has (almost) no room left, ``EIO`` otherwise.
+    """
+    try:
+        with gdal_env(), rasterio.open(path, driver="GTiff") as ds:
+            ds.read()
+    except (RasterioError, OSError) as exc:
+        try:
+            free = shutil.disk_usage(path.parent).free
+        except OSError:
+            free = 0
+        code = errno.ENOSPC if free < 1024 * 1024 else errno.EIO
+        reason = "no space left on the device" if code == errno.ENOSPC else "the file cannot be read back"
+        raise OSError(code, f"could not write {path.name}: {reason}") from exc
+
+
 def write_canvas(
     path: str | os.PathLike[str],
     bounds: tuple[float, float, float, float],
@@ -488,6 +510,7 @@ def write_canvas(
         ) as dst,
     ):
         dst.write(np.full((1, height, width), value, dtype=np.uint8))
+    _check_written(out)
     return out
 
 
@@ -525,6 +548,7 @@ def write_information_map(path: str | os.PathLike[str], grid: npt.ArrayLike, geo
         dst.write(arr, 1)
         dst.update_tags(1, CONTENT="information map, normalised to sum 1 over the valid footprint")
         dst.set_band_description(1, "information")
+    _check_written(out)
     return out
 
 

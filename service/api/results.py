@@ -84,9 +84,10 @@ def negotiate_format(f: str | None, accept: str | None) -> str | None:
 _BINARY = {"schema": {"type": "string", "format": "binary"}}
 _RESULT_CONTENT: dict[str, Any] = {
     "application/json": {"schema": {"$ref": "#/components/schemas/JobResults"}},
-    # the exports are files to save (binary to generated clients), whatever their own syntax
-    "application/geo+json": _BINARY,
-    "application/vnd.qgroundcontrol.plan+json": _BINARY,
+    # the exports are files to save (binary to generated clients); the two JSON ones say they are objects,
+    # which is what a client that parses +json media types (schemathesis does) finds in them
+    "application/geo+json": {"schema": {"type": "object", "description": "a GeoJSON FeatureCollection"}},
+    "application/vnd.qgroundcontrol.plan+json": {"schema": {"type": "object", "description": "a QGroundControl plan"}},
     "text/plain": _BINARY,
     "application/zip": _BINARY,
     "application/vnd.google-earth.kml+xml": _BINARY,

@@ -191,3 +191,12 @@ def test_corrupt_tile_data_refused_when_the_footprint_is_read(make_tif: MakeTif,
         read_valid_mask(bad, out_shape=(512, 512))
     with pytest.raises(RasterError, match="corrupt"):
         geo.build_scene(bad)
+
+
+def test_a_geotiff_that_cannot_be_read_back_after_writing_is_an_oserror(tmp_path: Path) -> None:
+    # GDAL reports a failed write (a full disk) only on its error channel while closing: geo reads it back
+    path = geo.io.write_canvas(tmp_path / "c.tif", (0.0, 0.0, 100.0, 100.0), "EPSG:32615", 1.0)
+    with path.open("r+b") as fh:
+        fh.truncate(200)
+    with pytest.raises(OSError, match="could not write c.tif"):
+        geo.io._check_written(path)

@@ -164,6 +164,14 @@ def _four(v: Any) -> tuple[float, float, float, float]:
     return (float(v[0]), float(v[1]), float(v[2]), float(v[3]))
 
 
+def _file_size(p: Path) -> int:
+    """The size of an open raster's file in bytes (:class:`RasterError` if it was removed meanwhile)."""
+    try:
+        return p.stat().st_size
+    except FileNotFoundError:
+        raise RasterError(f"orthomosaic file {p.name!r} was removed while it was being read") from None
+
+
 def _checked_path(path: str | os.PathLike[str]) -> Path:
     """Return ``path`` as a local file known to start with a TIFF header, or raise :class:`RasterError`."""
     s = os.fspath(path)
@@ -343,7 +351,7 @@ def inspect_raster(
     p = _checked_path(path)
     with open_geotiff(p) as ds:
         info = _info_from_dataset(ds, p.name, max_pixels, max_bytes)
-        _check_blocks(ds, p.stat().st_size, p.name)
+        _check_blocks(ds, _file_size(p), p.name)
     return info
 
 
@@ -429,7 +437,7 @@ def read_valid_mask(
     p = _checked_path(path)
     with open_geotiff(p) as ds:
         info = _info_from_dataset(ds, p.name, max_pixels)
-        _check_blocks(ds, p.stat().st_size, p.name)
+        _check_blocks(ds, _file_size(p), p.name)
         rows = max(1, min(int(out_shape[0]), ds.height))
         cols = max(1, min(int(out_shape[1]), ds.width))
         transform = ds.transform @ Affine.scale(ds.width / cols, ds.height / rows)
@@ -648,7 +656,7 @@ def read_preview(
     p = _checked_path(path)
     with open_geotiff(p) as ds:
         info = _info_from_dataset(ds, p.name, None)
-        _check_blocks(ds, p.stat().st_size, p.name)
+        _check_blocks(ds, _file_size(p), p.name)
         scale = min(1.0, float(max_side) / max(ds.width, ds.height))
         rows, cols = max(1, round(ds.height * scale)), max(1, round(ds.width * scale))
         budget = DEFAULT_MAX_READ_BYTES if max_read_bytes is None else int(max_read_bytes)

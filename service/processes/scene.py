@@ -93,18 +93,24 @@ def build_job_scene(ctx: ProcessContext, inputs: SceneInputsBase, team_names: li
 
     ctx.progress(0.02, "reading the orthomosaic and the damage polygons")
     path = ctx.raster_path(inputs.orthomosaic.raster_id)
-    if not path.exists():
-        raise ServiceError(
-            422, NO_SUCH_RASTER, "No such raster", "the orthomosaic raster was deleted before the job ran"
-        )
-    zones = getattr(inputs, "start_zones", None)
-    scene = geo.build_scene(
-        path,
-        damage=inputs.damage,
-        start_zones=zones.model_dump(exclude_none=True) if zones is not None else None,
-        team_names=team_names,
-        options=scene_options(inputs.options, ctx.settings),
+    deleted = ServiceError(
+        422, NO_SUCH_RASTER, "No such raster", "the orthomosaic raster was deleted before the job ran"
     )
+    if not path.exists():
+        raise deleted
+    zones = getattr(inputs, "start_zones", None)
+    try:
+        scene = geo.build_scene(
+            path,
+            damage=inputs.damage,
+            start_zones=zones.model_dump(exclude_none=True) if zones is not None else None,
+            team_names=team_names,
+            options=scene_options(inputs.options, ctx.settings),
+        )
+    except (geo.errors.RasterError, OSError) as exc:
+        if not path.exists():  # DELETE /rasters/{id} while the job was reading it
+            raise deleted from exc
+        raise
     ctx.progress(0.12, "information map ready")
     scene.write_information_map(ctx.output_dir() / INFORMATION_MAP_FILE)
     return scene

@@ -27,7 +27,8 @@ def scene_to_problem(
     horizon_steps: int,
     dt: float,
     seed: int,
-    n_coefficients: int = 10,
+    n_coefficients: int | str = 10,
+    objective: str = "ergodic",
     starts: Sequence[Sequence[float]] | None = None,
     options: Mapping[str, Any] | None = None,
     use_regions: bool = True,
@@ -48,7 +49,11 @@ def scene_to_problem(
     seed
         Random seed of the planner.
     n_coefficients
-        Cosine coefficients per axis.
+        Cosine coefficients per axis (2..128), or ``"auto"``: sized to the domain and the smallest sensor
+        footprint.
+    objective
+        What the planner minimises: ``"ergodic"`` (default, the problem file's default) or ``"detection"``
+        (:data:`planner.spec.OBJECTIVES`).
     starts
         For method ``"fixed"``: one ``[x, y]`` per robot in team order, in domain metres.
     options
@@ -102,6 +107,7 @@ def scene_to_problem(
         "dt": dt,
         "team": entries,
         "method": method,
+        "objective": objective,
         "seed": seed,
     }
     if starts is not None:

@@ -51,6 +51,34 @@ def planner_progress(enabled: bool, label: str = "planning") -> Iterator[Callabl
         yield callback
 
 
+def n_coefficients_arg(value: str) -> int | str:
+    """``--n-coefficients``: ``auto`` or an integer (the range is checked with the problem, naming the field)."""
+    if value == "auto":
+        return value
+    try:
+        return int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected 'auto' or an integer 2..128, got {value!r}") from None
+
+
+def add_objective_options(p: argparse.ArgumentParser, default_objective: str | None) -> None:
+    """``--objective`` and ``--n-coefficients`` (``default_objective`` only names the default in the help)."""
+    p.add_argument(
+        "--objective",
+        choices=["ergodic", "detection"],
+        default=None,
+        help="what the planner minimises: detection (find targets early: expected time to first detection plus "
+        "options.ergodic_weight x the ergodic metric) or ergodic (the paper's protocol)"
+        + (f"; default {default_objective}" if default_objective else "; default: the problem file's"),
+    )
+    p.add_argument(
+        "--n-coefficients",
+        type=n_coefficients_arg,
+        default=None,
+        help="cosine coefficients per axis, 2..128, or 'auto' (sized to the domain and the smallest sensor)",
+    )
+
+
 def add_site_options(p: argparse.ArgumentParser) -> None:
     """The options of ``prepare`` and ``plan-site``: site files, map options and problem overrides."""
     p.add_argument("--orthomosaic", type=Path, required=True, help="orthomosaic GeoTIFF (projected or lon/lat)")
@@ -67,4 +95,5 @@ def add_site_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dt", type=float, default=None, help="seconds between samples (default 1)")
     p.add_argument("--seed", type=int, default=None, help="random seed (default 0)")
     p.add_argument("--max-iterations", type=int, default=None, help="solver iterations (finest level)")
+    add_objective_options(p, "detection (the team file's 'objective' when it has one)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar even on a terminal")

@@ -1,9 +1,12 @@
 """``ergosar plan-site``: prepare (see :mod:`ergosar.cli.prepare`), plan and georeference the trajectories.
 
 Writes what ``prepare`` writes, then ``DIR/plan.json``, ``DIR/trajectories.geojson``, ``DIR/starts.geojson``,
-``DIR/layers.json`` (read by ``ergosar export`` and ``ergosar plot``), ``DIR/metrics.json`` (coverage over time)
-and, unless ``--export none``, ``DIR/qgc/robot-<i>-<type>.plan``, ``DIR/plan.kml``, ``DIR/plan.gpx`` and
-``DIR/plan.gpkg``.
+``DIR/layers.json`` (read by ``ergosar export`` and ``ergosar plot``), ``DIR/metrics.json`` (the service's
+``metrics``: ergodic metric, detection (POS(t), expected time to detect, shares detected by 25/50/100% of
+the horizon) and the same for the baselines ``single_random`` and ``lawnmower``, see
+:mod:`service.processes.metrics`) and, unless ``--export none``, ``DIR/qgc/robot-<i>-<type>.plan``,
+``DIR/plan.kml``, ``DIR/plan.gpx`` and ``DIR/plan.gpkg``. The objective defaults to ``detection`` and
+``n_coefficients`` to ``auto``, as in the service (``--objective``, ``--n-coefficients``, or the team file).
 
 Exit codes: 0 done, 1 the planner did not succeed, 2 bad input (the message says what to fix).
 """
@@ -54,16 +57,23 @@ def _team_entries(args: argparse.Namespace) -> list[dict[str, Any]]:
     return out
 
 
-def _exports(out: Path, wanted: set[str], scene: Scene, spec: ProblemSpec, result: PlanResult, team: list[Any]) -> None:
-    """Write ``layers.json`` (what ``ergosar export`` / ``ergosar plot`` read), ``metrics.json`` and the formats."""
-    import planner
+def _exports(
+    out: Path, wanted: set[str], scene: Scene, spec: ProblemSpec, result: PlanResult, team: list[Any]
+) -> dict[str, Any]:
+    """Write ``layers.json`` (what ``ergosar export`` / ``ergosar plot`` read), ``metrics.json`` and the formats.
+
+    Returns the metrics.
+    """
     from geo import export
     from geo.io import write_json_file, write_text_file
     from geo.layers import build_layers
 
     layers = build_layers(scene, spec, result, team=team)
     write_json_file(out / "layers.json", layers.to_dict())
-    write_json_file(out / "metrics.json", {"coverage": planner.evaluate_plan(spec, result).to_dict()})
+    from service.processes.metrics import plan_metrics
+
+    metrics = plan_metrics(spec, result)
+    write_json_file(out / "metrics.json", metrics)
     if "qgc" in wanted:
         (out / "qgc").mkdir(exist_ok=True)
         for name, doc in export.qgc_plans(layers).items():
@@ -72,6 +82,7 @@ def _exports(out: Path, wanted: set[str], scene: Scene, spec: ProblemSpec, resul
     for fmt in ("kml", "gpx", "gpkg"):
         if fmt in wanted:
             export.write_export(layers, fmt, out)
+    return metrics
 
 
 def run(args: argparse.Namespace) -> int:
@@ -101,11 +112,13 @@ def run(args: argparse.Namespace) -> int:
     unknown = wanted - {"qgc", "kml", "gpx", "gpkg"}
     if unknown:
         return fail("plan-site", f"unknown --export format(s) {sorted(unknown)}; use qgc, kml, gpx, gpkg")
-    _exports(out, wanted, scene, spec, result, _team_entries(args))
+    from service.processes.metrics import summary_line
+
+    metrics = _exports(out, wanted, scene, spec, result, _team_entries(args))
     print(
-        f"ergosar plan-site: {result.status}, ergodic metric {result.ergodic_metric:.4e} "
-        f"(normalised {result.ergodic_metric_normalized:.4e}) -> "
-        f"{out / 'trajectories.geojson'}",
+        f"ergosar plan-site: {result.status} (objective {spec.objective}, K = {result.n_coefficients}), ergodic "
+        f"metric {result.ergodic_metric:.4e} (normalised {result.ergodic_metric_normalized:.4e}); "
+        f"{summary_line(metrics)} -> {out / 'trajectories.geojson'}",
         file=sys.stderr,
     )
     return 0 if result.success else 1

@@ -3,7 +3,8 @@
 Writes ``DIR/information_map.tif``, ``DIR/candidates.geojson``, ``DIR/problem.json`` and
 ``DIR/report.json``. A team file (JSON, or YAML for ``.yaml`` / ``.yml``) is either a list of team entries
 (``name``, ``count``, ``motion``, optional ``sensor``) or an object with ``team`` and optionally ``method``,
-``horizon_steps``, ``dt``, ``seed``, ``n_coefficients``, ``options`` (solver options) and, for method
+``horizon_steps``, ``dt``, ``seed``, ``objective`` (default ``detection``), ``n_coefficients`` (default
+``auto``), ``options`` (solver options) and, for method
 ``fixed``, ``starts`` (domain metres) or ``starts_wgs84`` (``[lon, lat]`` per robot); command-line flags
 override it. Without ``--team``, one integrator robot (5 m/s) per robot type named by the start zones
 (``uav`` when they name none).
@@ -28,6 +29,10 @@ if TYPE_CHECKING:
 
 DEFAULT_ROBOT: dict[str, Any] = {"count": 1, "motion": {"model": "integrator", "max_speed": 5.0}}
 """Team entry used per robot type when ``prepare`` gets no ``--team``."""
+SITE_OBJECTIVE = "detection"
+"""Objective of a site's problem when neither the team file nor ``--objective`` says (as the service)."""
+SITE_N_COEFFICIENTS = "auto"
+"""``n_coefficients`` of a site's problem when neither the team file nor ``--n-coefficients`` says."""
 
 
 def register(sub: Subparsers) -> None:
@@ -53,7 +58,14 @@ def team_document(args: argparse.Namespace, zone_names: list[str]) -> dict[str, 
             doc = dict(raw)
         else:
             raise ValueError(f"{args.team.name}: a team file is a list of team entries or an object with 'team'")
-    for key, flag in (("method", "method"), ("horizon_steps", "horizon_steps"), ("dt", "dt"), ("seed", "seed")):
+    for key, flag in (
+        ("method", "method"),
+        ("horizon_steps", "horizon_steps"),
+        ("dt", "dt"),
+        ("seed", "seed"),
+        ("objective", "objective"),
+        ("n_coefficients", "n_coefficients"),
+    ):
         if getattr(args, flag) is not None:
             doc[key] = getattr(args, flag)
     if args.max_iterations is not None:
@@ -105,7 +117,8 @@ def prepare_site(cmd: str, args: argparse.Namespace) -> tuple[Scene, ProblemSpec
             horizon_steps=int(doc.get("horizon_steps", 600)),
             dt=float(doc.get("dt", 1.0)),
             seed=int(doc.get("seed", 0)),
-            n_coefficients=int(doc.get("n_coefficients", 10)),
+            n_coefficients=doc.get("n_coefficients", SITE_N_COEFFICIENTS),
+            objective=str(doc.get("objective", SITE_OBJECTIVE)),
             starts=fixed_starts(doc, scene),
             options=doc.get("options"),
         )

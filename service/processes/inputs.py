@@ -13,7 +13,14 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, StringConstraints, field_validator, model_validator
 
+from planner.spec import MAX_COEFFICIENTS
 from planner.spec import Method as MethodName
+from planner.spec import Objective as ObjectiveName
+
+MAX_TIME_BUDGET_S = 3600.0
+"""Largest ``options.time_budget_s`` a job may ask for (seconds)."""
+MAX_ERGODIC_WEIGHT = 1000.0
+"""Largest ``options.ergodic_weight``."""
 
 
 class _Model(BaseModel):
@@ -188,7 +195,31 @@ class PlanOptions(_Model):
     nodata_fill_tolerance: float | None = Field(
         default=None, ge=0, le=1e12, description="tolerance on nodata_fill_value"
     )
-    n_coefficients: int = Field(default=10, ge=2, le=64, description="cosine coefficients per axis")
+    objective: ObjectiveName = Field(
+        default="detection",
+        description="what the planner minimises: 'detection' (default) the modelled expected time to first "
+        "detection of a target drawn from the information map, plus ergodic_weight x the ergodic metric; "
+        "'ergodic' the ergodic metric alone (the paper's protocol)",
+    )
+    ergodic_weight: float | None = Field(
+        default=None,
+        ge=0,
+        le=MAX_ERGODIC_WEIGHT,
+        description="objective 'detection': weight of the ergodic metric (x width x height) added to the "
+        "expected time to detect (as a fraction of the horizon); default 1, 0 for detection alone",
+    )
+    time_budget_s: float | None = Field(
+        default=None,
+        gt=0,
+        le=MAX_TIME_BUDGET_S,
+        description="wall-clock budget of the planner (seconds, at most 3600); when spent the plan is returned "
+        "with status 'time_limit'. Default: none (the solver's tolerance and max_iterations stop it)",
+    )
+    n_coefficients: Annotated[int, Field(ge=2, le=MAX_COEFFICIENTS)] | Literal["auto"] = Field(
+        default="auto",
+        description=f"cosine coefficients per axis, 2..{MAX_COEFFICIENTS}, or 'auto' (default): sized to the site "
+        "and the smallest sensor footprint (at least 10)",
+    )
     max_iterations: int | None = Field(default=None, ge=1, le=100_000)
     levels: int | None = Field(default=None, ge=1, le=6)
     screen_iterations: int | None = Field(default=None, ge=1, le=10_000)
@@ -197,7 +228,11 @@ class PlanOptions(_Model):
     region_samples: int | None = Field(default=None, ge=1, le=256)
     heterogeneous: Literal["auto", "spectral", "joint"] | None = None
     coverage_radius_m: float | None = Field(default=None, gt=0, le=100_000)
-    baseline: bool = Field(default=True, description="also plan with single_random for comparison")
+    baseline: bool = Field(
+        default=True,
+        description="also plan the single_random baseline (ergodic objective, small budget) for metrics.baselines; "
+        "the lawnmower baseline is always reported",
+    )
 
     def solver_options(self) -> dict[str, Any]:
         """Return the planner's ``SolverOptions`` members that were set."""
@@ -209,6 +244,8 @@ class PlanOptions(_Model):
             "refine_top",
             "region_samples",
             "heterogeneous",
+            "ergodic_weight",
+            "time_budget_s",
         )
         out = {n: getattr(self, n) for n in names if getattr(self, n) is not None}
         if self.coverage_radius_m is not None:

@@ -26,28 +26,36 @@ INFO_PREVIEW_FILE = "information-map.png"
 
 
 def detection_curves(metrics: dict[str, Any], method: str | None) -> tuple[str, list[dict[str, Any]]]:
-    """The curves the viewer plots: POS(t) of the plan and of the baseline, else coverage over time.
+    """The curves the viewer plots: POS(t) of the plan and of each baseline, else coverage over time.
 
-    Reads ``metrics.detection`` (``pos_t_s`` seconds, ``pos`` 0..1) and its baseline
-    (``metrics.detection.baseline``, or ``metrics.detection_single_random``); without them, the coverage
-    curve of ``metrics.coverage`` (``times_s``, ``coverage``). Returns ``(title, curves)``, each curve
-    ``{"label", "t_s", "pos"}``.
+    Reads ``metrics.detection`` (``t_s`` seconds, ``pos`` 0..1; see :mod:`service.processes.metrics`) and
+    ``metrics.baselines.<name>.detection`` (``single_random``, ``lawnmower``, in that order); without a
+    plan curve, the coverage curve of ``metrics.coverage`` (``times_s``, ``coverage``). Returns
+    ``(title, curves)``, each curve ``{"label", "t_s", "pos"}``, the plan's first.
     """
 
     def curve(d: Any, label: str) -> dict[str, Any] | None:
         if not isinstance(d, dict):
             return None
-        t, p = d.get("pos_t_s", d.get("t_s")), d.get("pos")
+        t, p = d.get("t_s", d.get("pos_t_s")), d.get("pos")
         if isinstance(t, list) and isinstance(p, list) and len(t) == len(p) and t:
             return {"label": label, "t_s": t, "pos": [None if v is None else float(v) for v in p]}
         return None
 
-    det = metrics.get("detection")
-    plan = curve(det, f"plan ({method})" if method else "plan")
+    objective = metrics.get("objective")
+    name = ", ".join(str(x) for x in (method, objective and f"objective {objective}") if x)
+    plan = curve(metrics.get("detection"), f"plan ({name})" if name else "plan")
     if plan is not None:
-        base_src = (det or {}).get("baseline") or metrics.get("detection_single_random")
-        base = curve(base_src, "baseline (single_random)")
-        return "Probability of success, POS(t)", [c for c in (plan, base) if c is not None]
+        curves = [plan]
+        raw = metrics.get("baselines")
+        baselines: dict[str, Any] = raw if isinstance(raw, dict) else {}
+        labels = {"single_random": "single_random (ergodic)", "lawnmower": "lawnmower sweep"}
+        for key in [k for k in labels if k in baselines] + sorted(k for k in baselines if k not in labels):
+            b = baselines[key]
+            c = curve(b.get("detection") if isinstance(b, dict) else None, labels.get(key, key))
+            if c is not None:
+                curves.append(c)
+        return "Probability of success, POS(t)", curves
     cov = metrics.get("coverage")
     if isinstance(cov, dict) and isinstance(cov.get("times_s"), list) and isinstance(cov.get("coverage"), list):
         return "Coverage of the information map (no POS(t) in these results)", [
@@ -78,23 +86,33 @@ def metric_rows(metrics: dict[str, Any], plan: dict[str, Any]) -> list[dict[str,
         },
         {"label": "ergodic metric, normalised", "value": num(metrics.get("ergodic_metric_normalized")), "unit": ""},
     ]
+    if isinstance(metrics.get("objective"), str):
+        rows.insert(1, {"label": "objective", "value": metrics["objective"], "unit": ""})
     cov_raw = metrics.get("coverage")
     cov: dict[str, Any] = cov_raw if isinstance(cov_raw, dict) else {}
     for key, label, unit in (
         ("coverage_50", "coverage at half the horizon", ""),
         ("coverage_100", "coverage at the horizon", ""),
-        ("time_to_detect_s", "expected time to detect", "s"),
-        ("detection_prob", "detection probability", ""),
     ):
         if key in cov:
             rows.append({"label": label, "value": num(cov[key]), "unit": unit})
-    det_raw = metrics.get("detection")
-    det: dict[str, Any] = det_raw if isinstance(det_raw, dict) else {}
-    for key, value in det.items():
-        if isinstance(value, int | float) and not isinstance(value, bool):
-            rows.append(
-                {"label": key.replace("_", " "), "value": num(value), "unit": "s" if key.endswith("_s") else ""}
-            )
+    det_rows = (
+        ("detected_25", "detected by 25% of the horizon", ""),
+        ("detected_50", "detected by half the horizon", ""),
+        ("detected_100", "detected by the horizon", ""),
+        ("time_to_detect_s", "expected time to detect", "s"),
+    )
+    raw = metrics.get("baselines")
+    baselines: dict[str, Any] = raw if isinstance(raw, dict) else {}
+    sources = [("", metrics.get("detection"))] + [
+        (f", {name}", b.get("detection")) for name, b in baselines.items() if isinstance(b, dict)
+    ]
+    for suffix, det in sources:
+        if not isinstance(det, dict):
+            continue
+        for key, label, unit in det_rows:
+            if key in det:
+                rows.append({"label": label + suffix, "value": num(det[key]), "unit": unit})
     return rows
 
 

@@ -9,6 +9,7 @@ from pydantic import ValidationError
 from service.problems import PLANNING_FAILED, ServiceError, invalid_input
 from service.processes.base import Process, ProcessContext, RasterLookup, feature_collection_schema, to_jsonable
 from service.processes.inputs import PlanSearchInputs
+from service.processes.metrics import METRICS_SCHEMA, plan_metrics, summary_line
 from service.processes.outputs import write_plan_outputs
 from service.processes.scene import (
     GEOTIFF,
@@ -18,19 +19,6 @@ from service.processes.scene import (
     report_message,
 )
 from service.settings import Settings
-
-_METRICS_SCHEMA = {
-    "type": "object",
-    "properties": {
-        "ergodic_metric": {"type": "number"},
-        "ergodic_metric_single_random": {"type": ["number", "null"]},
-        "ergodic_metric_normalized": {
-            "type": "number",
-            "description": "ergodic_metric x width x height (m^2): the same plan's metric on the unit square",
-        },
-        "coverage": {"type": "object", "description": "planner.evaluate_plan: coverage over time"},
-    },
-}
 
 
 def check(inputs: PlanSearchInputs, rasters: RasterLookup, settings: Settings) -> None:
@@ -46,7 +34,7 @@ def check(inputs: PlanSearchInputs, rasters: RasterLookup, settings: Settings) -
 
 
 def work(ctx: ProcessContext, inputs: PlanSearchInputs) -> dict[str, Any]:
-    """Build the scene, plan (and the ``single_random`` baseline), evaluate and georeference the plan."""
+    """Build the scene, plan, evaluate the plan and its baselines (:mod:`.metrics`), georeference the plan."""
     # imported here, not at module level: the API imports this module at start-up to describe the process,
     # and only workers need the planner and the geo pipeline
     import geo
@@ -65,44 +53,42 @@ def work(ctx: ProcessContext, inputs: PlanSearchInputs) -> dict[str, Any]:
         dt=inputs.dt_s,
         seed=inputs.seed,
         n_coefficients=inputs.options.n_coefficients,
+        objective=inputs.options.objective,
         starts=starts,
         options=inputs.options.solver_options(),
     )
     ctx.check()
-    baseline = inputs.options.baseline and inputs.method != "single_random"
-    hi = 0.75 if baseline else 0.92
-    result = planner.plan_spec(spec, callback=ctx.planner_callback(0.12, hi, f"planning ({inputs.method})"))
+    baseline = inputs.options.baseline and not (inputs.method == "single_random" and spec.objective == "ergodic")
+    hi = 0.75 if baseline else 0.9
+    label = f"planning ({inputs.method}, objective {spec.objective})"
+    result = planner.plan_spec(spec, callback=ctx.planner_callback(0.12, hi, label))
     if result.status == "cancelled":
         ctx.check()
         raise StopIteration
     if result.status == "failed":
         raise ServiceError(500, PLANNING_FAILED, "Planning failed", f"the planner failed: {result.message}")
-    metric_random: float | None = None
-    if inputs.method == "single_random":
-        metric_random = float(result.ergodic_metric)
-    elif baseline:
-        spec_random = spec.model_copy(update={"method": "single_random", "starts": None})
-        base = planner.plan_spec(spec_random, callback=ctx.planner_callback(hi, 0.92, "planning (single_random)"))
-        if base.status == "cancelled":
-            ctx.check()
-            raise StopIteration
-        metric_random = float(base.ergodic_metric) if base.status != "failed" else None
-    ctx.progress(0.93, "evaluating coverage")
-    coverage = planner.evaluate_plan(spec, result).to_dict()
+    ctx.progress(hi, "baselines (single_random, lawnmower) and detection")
+    try:
+        metrics = plan_metrics(
+            spec,
+            result,
+            single_random=inputs.options.baseline,
+            callback=ctx.planner_callback(hi, 0.93, "planning the baseline (single_random)"),
+        )
+    except StopIteration:
+        ctx.check()
+        raise
     ctx.progress(0.96, "georeferencing the trajectories")
     out = geo.plan_to_geojson(scene, spec, result)
     width, height = scene.domain
     results: dict[str, Any] = {
         "trajectories": to_jsonable(out["trajectories"]),
         "starts": to_jsonable(out["starts"]),
-        "metrics": {
-            "ergodic_metric": float(result.ergodic_metric),
-            "ergodic_metric_single_random": metric_random,
-            "ergodic_metric_normalized": float(result.ergodic_metric_normalized),
-            "coverage": to_jsonable(coverage),
-        },
+        "metrics": to_jsonable(metrics),
         "plan": {
             "method": inputs.method,
+            "objective": spec.objective,
+            "n_coefficients": int(result.n_coefficients),
             "status": result.status,
             "message": result.message,
             "horizon_steps": inputs.horizon_steps,
@@ -111,7 +97,8 @@ def work(ctx: ProcessContext, inputs: PlanSearchInputs) -> dict[str, Any]:
         },
         "report": to_jsonable(scene.report),
         "artifacts": {"information_map": INFORMATION_MAP_FILE},
-        "_message": f"{result.status}: ergodic metric {float(result.ergodic_metric):.4g}; " + report_message(scene),
+        "_message": f"{result.status}: ergodic metric {float(result.ergodic_metric):.4g}; {summary_line(metrics)}; "
+        + report_message(scene),
     }
     ctx.progress(0.97, "writing the exports and the viewer's layers")
     results["artifacts"] |= write_plan_outputs(
@@ -129,9 +116,10 @@ def work(ctx: ProcessContext, inputs: PlanSearchInputs) -> dict[str, Any]:
 
 PLAN_SEARCH: Process[PlanSearchInputs] = Process(
     id="plan-search",
-    title="Plan an ergodic search",
+    title="Plan a search",
     description="Build the information map from an orthomosaic and damage polygons, choose start locations "
-    "inside the allowed zones and plan ergodic trajectories for a heterogeneous robot team.",
+    "inside the allowed zones and plan trajectories for a heterogeneous robot team that detect targets early "
+    "(options.objective 'detection', the default) or spread their effort like the map (objective 'ergodic').",
     inputs_model=PlanSearchInputs,
     outputs={
         "trajectories": {
@@ -146,8 +134,10 @@ PLAN_SEARCH: Process[PlanSearchInputs] = Process(
         },
         "metrics": {
             "title": "Metrics",
-            "description": "ergodic metric, the single_random baseline for the same map, coverage over time",
-            "schema": _METRICS_SCHEMA,
+            "description": "ergodic metric; detection: POS(t), expected time to first detection, shares detected "
+            "by 25/50/100% of the horizon and the sensor model; the same for the baselines single_random "
+            "(ergodic objective) and lawnmower (from the plan's starts); coverage over time",
+            "schema": METRICS_SCHEMA,
         },
         "information_map": {
             "title": "Information map",

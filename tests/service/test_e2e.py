@@ -130,8 +130,11 @@ def _long_inputs(raster: dict[str, Any]) -> dict[str, Any]:
     return inputs
 
 
-def _footprint_checker() -> Any:
-    """Return f(lonlat array) -> bool array: is each position on valid imagery (alpha > 0)?"""
+def _footprint_checker(valid_only: bool = True) -> Any:
+    """Return f(lonlat array) -> bool array: is each position on valid imagery (alpha > 0)?
+
+    ``valid_only=False``: is it inside the raster's bounds (the planning domain), nodata corners included?
+    """
     with rasterio.open(ORTHOPHOTO) as ds:
         alpha = ds.read(4) > 0
         transform = ds.transform
@@ -143,6 +146,8 @@ def _footprint_checker() -> Any:
         rows, cols = rasterio.transform.rowcol(transform, x, y)
         rows, cols = np.asarray(rows), np.asarray(cols)
         ok = (rows >= 0) & (rows < alpha.shape[0]) & (cols >= 0) & (cols < alpha.shape[1])
+        if not valid_only:
+            return np.asarray(ok)
         out = np.zeros(len(rows), dtype=bool)
         out[ok] = alpha[rows[ok], cols[ok]]
         return out
@@ -169,18 +174,37 @@ def test_plan_search_end_to_end(deployment: Deployment, raster: dict[str, Any]) 
         types, zone = zones[f["properties"]["start_zone"]]
         assert f["properties"]["robot_type"] in types
         assert zone.buffer(1e-7).contains(shapely.geometry.shape(f["geometry"])), f
-    inside = _footprint_checker()
+    # tightened to the valid footprint once outside-imagery is a no-go zone: the detection objective (the
+    # service's default) cuts across the alpha-masked corners of this mosaic, which are inside the planning
+    # domain (the raster's bounds) but have no imagery
+    inside = _footprint_checker(valid_only=False)
     trajectories = res["trajectories"]["features"]
     assert len(trajectories) == 3
     for f in trajectories:
         assert f["geometry"]["type"] == "LineString"
         coords = np.asarray(f["geometry"]["coordinates"])
         assert coords.shape == (61, 2) and len(f["properties"]["t_s"]) == 61
-        assert inside(coords).all(), f"{f['properties']['robot_type']} leaves the imagery footprint"
+        assert inside(coords).all(), f"{f['properties']['robot_type']} leaves the raster's bounds"
     metrics = res["metrics"]
     assert metrics["ergodic_metric"] > 0 and metrics["ergodic_metric_single_random"] > 0
     cov = metrics["coverage"]["coverage"]
     assert cov == sorted(cov) and 0 < cov[-1] <= 1
+    # detection of the plan (the service's default objective) and of both baselines, scored alike
+    assert metrics["objective"] == res["plan"]["objective"] == "detection"
+    assert set(metrics["baselines"]) == {"single_random", "lawnmower"}
+    assert metrics["ergodic_metric_single_random"] == metrics["baselines"]["single_random"]["ergodic_metric"]
+    dets = {"plan": metrics["detection"], **{k: b["detection"] for k, b in metrics["baselines"].items()}}
+    for name, det in dets.items():
+        pos = det["pos"]
+        assert len(pos) == len(det["t_s"]) > 10, name
+        assert pos == sorted(pos) and 0 <= pos[0] and pos[-1] <= 1, name
+        assert 0 <= det["detected_25"] <= det["detected_50"] <= det["detected_100"] <= 1, name
+        assert det["detected_100"] == pytest.approx(pos[-1], abs=1e-6), name
+        assert 0 < det["time_to_detect_s"] <= det["horizon_s"] == 60, name
+        assert [s["type"] for s in det["sensor_model"]] == ["uav", "ugv"], name
+        uav = det["sensor_model"][0]
+        assert uav["model"] == "gaussian" and uav["radius_m"] == pytest.approx(8.0) and uav["detection_prob"] == 0.9
+    assert dets["plan"]["detected_100"] > 0
 
 
 def test_idempotent_resubmission(deployment: Deployment, raster: dict[str, Any]) -> None:

@@ -356,7 +356,10 @@ def test_viewer_in_headless_chromium(
     )
     assert page.evaluate("document.querySelector('img.ergosar-ortho').naturalWidth") > 100
     assert page.evaluate("document.querySelector('img.ergosar-heat').naturalWidth") > 10
-    assert page.locator("#chart polyline.ergosar-curve").count() >= 1
+    # POS(t) of the plan beside its two baselines (single_random, lawnmower), from metrics.*.detection
+    labels = page.eval_on_selector_all("#chart polyline.ergosar-curve", "ls => ls.map(l => l.dataset.label)")
+    assert labels == ["plan (multi_optimized, objective detection)", "single_random (ergodic)", "lawnmower sweep"]
+    assert page.locator("#chart-legend div").count() == 3
     assert page.locator("#metrics tr").count() >= 4
     assert sorted(page.eval_on_selector_all("#downloads a", "as => as.map(a => a.dataset.format)")) == sorted(
         ["geojson", "plan", "wpl", "kml", "gpx", "gpkg"]

@@ -117,6 +117,32 @@ def test_plan_site_yaml_team_writes_geojson(tmp_path: Path) -> None:
     assert json.loads((out / "starts.geojson").read_text())["features"][0]["geometry"]["type"] == "Point"
     assert (out / "qgc" / "robot-0-uav.plan").is_file() and (out / "plan.gpkg").is_file()
     assert (out / "plan.kml").read_text().startswith("<?xml") and "<rte>" in (out / "plan.gpx").read_text()
+    # the site's default objective is detection, as in the service; metrics.json carries the service's metrics
+    assert json.loads((out / "problem.json").read_text())["objective"] == "detection"
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["objective"] == "detection" and set(metrics["baselines"]) == {"single_random", "lawnmower"}
+    for det in (metrics["detection"], *(b["detection"] for b in metrics["baselines"].values())):
+        assert det["pos"] == sorted(det["pos"]) and 0 <= det["detected_50"] <= det["detected_100"] <= 1
+        assert 0 < det["time_to_detect_s"] <= det["horizon_s"] == 59
+
+
+def test_plan_site_objective_and_basis_flags(tmp_path: Path) -> None:
+    requires_shared()
+    team = {
+        "horizon_steps": 40,
+        "options": {"max_iterations": 10, "levels": 1, "screen_budget": 2, "screen_iterations": 3, "refine_top": 1},
+        "team": [{"name": "uav", "count": 1, "motion": {"model": "integrator", "max_speed": 3.0}}],
+    }
+    tf = tmp_path / "team.json"
+    tf.write_text(json.dumps(team))
+    out = tmp_path / "site"
+    args = ["plan-site", "--orthomosaic", str(REAL / "alexandria" / "dsm.tif"), "--team", str(tf), "--grid", "24"]
+    args += ["--start-zones", str(EXAMPLES / "alexandria" / "start_zones.geojson"), "--export", "none"]
+    assert main([*args, "--out", str(out), "--objective", "ergodic", "--n-coefficients", "7"]) == 0
+    problem = json.loads((out / "problem.json").read_text())
+    assert problem["objective"] == "ergodic" and problem["n_coefficients"] == 7
+    assert json.loads((out / "metrics.json").read_text())["n_coefficients"] == 7
+    assert main([*args, "--out", str(tmp_path / "bad"), "--n-coefficients", "1"]) == 2
 
 
 def test_prepare_fixed_starts_in_lonlat(tmp_path: Path) -> None:

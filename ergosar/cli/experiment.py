@@ -42,6 +42,11 @@ def register(sub: Subparsers) -> None:
     )
     p.add_argument("--zones-dir", type=Path, default=None, help="<site>_zones.geojson files (default experiments/real)")
     p.add_argument("--no-exhaustive", action="store_true", help="skip the exhaustive-enumeration gap")
+    p.add_argument(
+        "--no-comparisons",
+        action="store_true",
+        help="skip the rows beside the protocol: multi_optimized with objective detection and the lawnmower sweep",
+    )
     p.add_argument("--no-figures", action="store_true", help="do not write PNG figures")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument(
@@ -85,6 +90,7 @@ def run(args: argparse.Namespace) -> int:
         settings = ExperimentSettings(
             real_data_dir=str(args.data_dir) if args.data_dir else None,
             real_zones_dir=str(args.zones_dir) if args.zones_dir else None,
+            comparisons=not args.no_comparisons,
         )
         if "real" in suites and not available(settings):
             return fail(
@@ -129,7 +135,10 @@ def show_table(table: Any, gap: Any, console: Any) -> None:
         print(format_markdown(table, gap), end="")
         return
     lines = table_lines(table)
-    t = Table(title="ergodic metric (domain-normalised) and improvement over single_random")
+    t = Table(
+        title="ergodic metric (domain-normalised), improvement over single_random, share of targets detected by "
+        "25/50/100% of the horizon and expected time to detect"
+    )
     for h in lines[0]:
         t.add_column(h, overflow="fold")
     for r in lines[1:]:

@@ -3,6 +3,8 @@
 * ``bars_<team>.png``: the paper's figure, mean ergodic metric (± standard error) of the four methods,
   one panel per suite;
 * ``coverage_<suite>_<team>.png``: mean coverage at 25 / 50 / 100% of the horizon per method;
+* ``pos_<suite>_<team>.png``: mean POS(t), the share of targets detected by each fraction of the horizon,
+  per method, the detection objective and the lawnmower sweep included;
 * ``paths_<suite>_<team>.png``: for the first map of a suite, the information map with the start zones
   and the trajectories of run 0 of each method.
 """
@@ -15,19 +17,23 @@ from typing import Any
 
 import numpy as np
 
-from ergosar.experiments.settings import METHODS
+from ergosar.experiments.settings import COMPARISONS, METHODS
 
 LABELS = {
     "single_random": "single random",
     "multi_random": "multi random",
     "single_optimized": "single optimised",
     "multi_optimized": "multi optimised",
+    "multi_optimized_detection": "multi optimised, detection objective",
+    "lawnmower": "lawnmower sweep",
 }
 COLOURS = {
     "single_random": "#9e9e9e",
     "multi_random": "#64b5f6",
     "single_optimized": "#ffb74d",
     "multi_optimized": "#e53935",
+    "multi_optimized_detection": "#2e7d32",
+    "lawnmower": "#6a1b9a",
 }
 TYPE_COLOURS = ("#ffffff", "#00e5ff", "#76ff03", "#ff4081")
 ZONE_COLOURS = ("#ff80ab", "#ffab40", "#b388ff", "#ff5252")
@@ -84,6 +90,31 @@ def coverage_chart(table: Sequence[Mapping[str, Any]], suite: str, team: str, pa
     ax.set_ylabel("information mass covered", fontsize=8)
     ax.set_title(f"coverage over time: {team}, {suite}", fontsize=9)
     ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def pos_chart(curves: Sequence[Mapping[str, Any]], suite: str, team: str, path: Path) -> Path | None:
+    """Mean POS(t) per method over the fraction of the horizon (spectral planner); ``None`` if no data."""
+    by = {c["method"]: c for c in curves if c["suite"] == suite and c["team"] == team and c["planner"] != "auto"}
+    ms = [m for m in (*METHODS, *COMPARISONS) if m in by]
+    if not ms:
+        return None
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5.2, 3.4))
+    for m in ms:
+        c = by[m]
+        xs = [100.0 * f for f in c["fractions"]]
+        style = "--" if m in COMPARISONS else "-"
+        ax.plot(xs, c["pos"], style, color=COLOURS.get(m, "k"), label=f"{LABELS.get(m, m)} ({c['n']})", lw=1.6)
+    ax.set_xlabel("% of the horizon", fontsize=8)
+    ax.set_ylabel("share of targets detected, POS(t)", fontsize=8)
+    ax.set_ylim(0, 1)
+    ax.set_title(f"probability of success over time: {team}, {suite}", fontsize=9)
+    ax.legend(fontsize=6.5, loc="lower right")
+    ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -152,8 +183,12 @@ def write_figures(
     rows: Sequence[Mapping[str, Any]],
     paths_doc: Sequence[Mapping[str, Any]],
     table: Sequence[Mapping[str, Any]],
+    curves: Sequence[Mapping[str, Any]] = (),
 ) -> list[Path]:
-    """Write every figure of an experiment into ``out``; returns the files written."""
+    """Write every figure of an experiment into ``out``; returns the files written.
+
+    ``curves``: the mean POS(t) curves (:func:`ergosar.experiments.tables.pos_curves`) for ``pos_*.png``.
+    """
     written: list[Path] = []
     for team in ("homogeneous", "heterogeneous"):
         p = bar_chart(table, team, out / f"bars_{team}.png")
@@ -163,6 +198,9 @@ def write_figures(
             c = coverage_chart(table, suite, team, out / f"coverage_{suite}_{team}.png")
             if c:
                 written.append(c)
+            pc = pos_chart(curves, suite, team, out / f"pos_{suite}_{team}.png")
+            if pc:
+                written.append(pc)
             ents = [e for e in paths_doc if e["suite"] == suite and e["team"] == team]
             f = paths_figure(ents, out / f"paths_{suite}_{team}.png")
             if f:

@@ -17,7 +17,7 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from pathlib import Path
 from typing import Any
 
-from ergosar.experiments.settings import DEFAULT_MAPS, ExperimentSettings
+from ergosar.experiments.settings import DEFAULT_MAPS, LAWNMOWER, ExperimentSettings
 from ergosar.experiments.suites import Task, exhaustive_tasks, synthetic_tasks
 
 BLAS_VARS: tuple[str, ...] = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
@@ -26,13 +26,50 @@ _PATH_POINTS = 150
 """Trajectory samples kept per robot for the figures."""
 
 
+POS_FRACTIONS: tuple[float, ...] = tuple(i / 20 for i in range(21))
+"""Fractions of the horizon at which each row keeps POS(t) (``pos_curve``, for the POS(t) figures)."""
+
+_NAN_METRICS = (
+    "ergodic_metric",
+    "ergodic_metric_unit",
+    "coverage_25",
+    "coverage_50",
+    "coverage_100",
+    "detected_25",
+    "detected_50",
+    "detected_100",
+    "time_to_detect_s",
+    "detection_prob",
+)
+
+
+def _scores(spec: Any, result: Any, ev: Any) -> dict[str, Any]:
+    """The metric columns of a row: ergodic metric, coverage, detection (POS) and its POS(t) samples."""
+    area = float(spec.domain.width * spec.domain.height)
+    return {
+        "ergodic_metric": float(result.ergodic_metric),
+        "ergodic_metric_unit": float(result.ergodic_metric) * area,
+        "coverage_25": ev.coverage_at(0.25),
+        "coverage_50": ev.coverage_at(0.5),
+        "coverage_100": ev.coverage_at(1.0),
+        "detected_25": ev.detected_25,
+        "detected_50": ev.detected_50,
+        "detected_100": ev.detected_100,
+        "time_to_detect_s": float(ev.time_to_detect_s),
+        "detection_prob": float(ev.detection_prob),
+        "pos_curve": [round(ev.pos_at(f), 6) for f in POS_FRACTIONS],
+    }
+
+
 def run_task(task: Task) -> dict[str, Any]:
     """Plan and evaluate one task; returns its row (and ``paths`` when ``task.keep_paths``).
 
-    Errors do not stop the experiment: the row then has status ``error``, NaN metrics and the error in
-    ``message`` (rows with status ``error`` are left out of the means, see :mod:`.tables`).
+    With ``task.lawnmower`` the row has ``companions``: the lawnmower sweep's row, from this plan's starts
+    (:func:`planner.plan_lawnmower`), scored the same way. Errors do not stop the experiment: the row then
+    has status ``error``, NaN metrics and the error in ``message`` (rows with status ``error`` are left out
+    of the means, see :mod:`.tables`).
     """
-    from planner import PlannerError, ProblemSpec, evaluate_plan, plan
+    from planner import PlannerError, ProblemSpec, evaluate_plan, plan, plan_lawnmower
 
     row: dict[str, Any] = {
         "suite": task.suite,
@@ -43,6 +80,7 @@ def run_task(task: Task) -> dict[str, Any]:
         "method": task.method,
         "planner": task.planner,
         "planned_as": str(task.problem.get("method", task.method)),
+        "objective": str(task.problem.get("objective", "ergodic")),
     }
     if task.kind == "exhaustive":
         row["assignment"] = task.assignment
@@ -54,34 +92,23 @@ def run_task(task: Task) -> dict[str, Any]:
         ev = evaluate_plan(spec, result)
     except Exception as exc:  # noqa: BLE001 - one failed run must not lose the experiment; it is recorded
         kind = "planner" if isinstance(exc, (PlannerError, ValueError)) else type(exc).__name__
-        row.update(
-            ergodic_metric=math.nan,
-            ergodic_metric_unit=math.nan,
-            coverage_25=math.nan,
-            coverage_50=math.nan,
-            coverage_100=math.nan,
-            time_to_detect_s=math.nan,
-            detection_prob=math.nan,
-            wall_s=time.perf_counter() - t0,
-            status="error",
-            screened=0,
-            message=f"{kind}: {exc}"[:200],
-        )
+        row.update(dict.fromkeys(_NAN_METRICS, math.nan))
+        row.update(wall_s=time.perf_counter() - t0, status="error", screened=0, message=f"{kind}: {exc}"[:200])
         return row
-    area = float(spec.domain.width * spec.domain.height)
+    row.update(_scores(spec, result, ev))
     row.update(
-        ergodic_metric=float(result.ergodic_metric),
-        ergodic_metric_unit=float(result.ergodic_metric) * area,
-        coverage_25=ev.coverage_at(0.25),
-        coverage_50=ev.coverage_at(0.5),
-        coverage_100=ev.coverage_at(1.0),
-        time_to_detect_s=float(ev.time_to_detect_s),
-        detection_prob=float(ev.detection_prob),
         wall_s=wall,
         status=result.status,
         screened=int(getattr(result, "screened", 0) or 0),
         message=result.message[:200],
     )
+    if task.lawnmower:
+        t1 = time.perf_counter()
+        mower = plan_lawnmower(spec, starts=result.starts)
+        companion = dict(row, method=LAWNMOWER, planned_as=LAWNMOWER, objective="none", screened=0)
+        companion.update(_scores(spec, mower, evaluate_plan(spec, mower)))
+        companion.update(wall_s=time.perf_counter() - t1, status=mower.status, message=mower.message[:200])
+        row["companions"] = [companion]
     if task.keep_paths:
         paths = []
         for tr in result.trajectories:
@@ -109,7 +136,14 @@ def _restore_env(old: dict[str, str | None]) -> None:
 
 def _cost(task: Task) -> int:
     """Rough relative cost, to start the long tasks first (better load balance)."""
-    base = {"single_random": 1, "multi_random": 1, "fixed": 1, "single_optimized": 4, "multi_optimized": 8}
+    base = {
+        "single_random": 1,
+        "multi_random": 1,
+        "fixed": 1,
+        "single_optimized": 4,
+        "multi_optimized": 8,
+        "multi_optimized_detection": 8,
+    }
     return base.get(task.method, 1) * (2 if task.planner == "auto" else 1)
 
 
@@ -176,7 +210,12 @@ def run_tasks(
                             done(futures[f], f.result())
             finally:
                 _restore_env(old)
-    return [r for r in rows if r is not None]
+    out: list[dict[str, Any]] = []
+    for r in rows:
+        if r is not None:
+            companions = r.pop("companions", [])
+            out += [r, *companions]
+    return out
 
 
 def code_version() -> dict[str, Any]:
@@ -245,7 +284,7 @@ def run_experiment(
     figures: bool = True,
     progress: bool = True,
 ) -> dict[str, Any]:
-    """Run an experiment and write ``runs.csv``, ``summary.csv``, ``table.md``, figures into ``out``.
+    """Run an experiment and write ``runs.csv``, ``summary.csv``, ``table.md``, ``pos_curves.json``, figures.
 
     Returns
     -------
@@ -269,6 +308,9 @@ def run_experiment(
         if "paths" in r
     ]
     written = [tables.write_runs(out / "runs.csv", prot_rows)]
+    curves = tables.pos_curves(prot_rows, POS_FRACTIONS)
+    (out / "pos_curves.json").write_text(json.dumps(curves))
+    written.append(out / "pos_curves.json")
     table = tables.improvement_table(prot_rows)
     written.append(tables.write_summary(out / "summary.csv", table))
     gap = tables.exhaustive_gap(ex_rows) if ex_rows else []
@@ -297,7 +339,7 @@ def run_experiment(
     if figures:
         from ergosar.experiments import figures as fig
 
-        written += fig.write_figures(out, prot_rows, paths_doc, table)
+        written += fig.write_figures(out, prot_rows, paths_doc, table, curves)
     return {"rows": prot_rows, "exhaustive": ex_rows, "table": table, "gap": gap, "wall_s": wall, "paths": written}
 
 
@@ -321,8 +363,10 @@ def retabulate(out: Path, *, figures: bool = True) -> dict[str, Any]:
     (out / "table.md").write_text(md)
     written.append(out / "table.md")
     paths_path = out / "paths.json"
+    curves_path = out / "pos_curves.json"
+    curves = json.loads(curves_path.read_text()) if curves_path.is_file() else []
     if figures and paths_path.is_file():
         from ergosar.experiments import figures as fig
 
-        written += fig.write_figures(out, rows, json.loads(paths_path.read_text()), table)
+        written += fig.write_figures(out, rows, json.loads(paths_path.read_text()), table, curves)
     return {"rows": rows, "exhaustive": ex_rows, "table": table, "gap": gap, "wall_s": wall, "paths": written}

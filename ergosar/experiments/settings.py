@@ -10,6 +10,13 @@ METHODS: tuple[str, ...] = ("single_random", "multi_random", "single_optimized",
 
 BASELINE = "single_random"
 
+DETECTION_METHOD = "multi_optimized_detection"
+"""Row name of ``multi_optimized`` planned with ``objective: "detection"`` (the protocol rows are ergodic)."""
+LAWNMOWER = "lawnmower"
+"""Row name of the lawnmower sweep of the 90%-mass box, from the starts of the detection row's plan."""
+COMPARISONS: tuple[str, ...] = (DETECTION_METHOD, LAWNMOWER)
+"""Rows beside the paper's protocol: what a response team would compare the plans with."""
+
 PAPER_IMPROVEMENTS: dict[tuple[str, str, str], float] = {
     ("homogeneous", "synthetic", "multi_random"): 7.69,
     ("homogeneous", "synthetic", "single_optimized"): 34.91,
@@ -80,6 +87,10 @@ class ExperimentSettings:
     real_data_dir, real_zones_dir : str or None
         The real data sets and the folder of ``<site>_zones.geojson`` (default None: ``../shared/data/real``
         beside the checkout and its ``experiments/real``), see :mod:`ergosar.experiments.real`.
+    comparisons : bool
+        Besides the protocol's four methods (objective ``ergodic``), plan :data:`DETECTION_METHOD`
+        (``multi_optimized`` with objective ``detection``, same solver settings) and derive the
+        :data:`LAWNMOWER` row from its starts, for every map, run and planner mode (default True).
     """
 
     horizon_steps: int = 300
@@ -93,6 +104,7 @@ class ExperimentSettings:
     seed: int = 0
     real_data_dir: str | None = None
     real_zones_dir: str | None = None
+    comparisons: bool = True
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready settings (written to ``settings.json`` next to the results)."""

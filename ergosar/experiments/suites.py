@@ -11,7 +11,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from ergosar.experiments.settings import METHODS, ExperimentSettings
+from ergosar.experiments.settings import DETECTION_METHOD, METHODS, ExperimentSettings
 
 TEAMS: tuple[str, ...] = ("homogeneous", "heterogeneous")
 SUITES: tuple[str, ...] = ("synthetic", "real")
@@ -44,6 +44,8 @@ class Task:
         For ``exhaustive`` tasks: the candidate multiset (``c0+c0+c3``), else empty.
     keep_paths : bool
         Return the trajectories (for the figures).
+    lawnmower : bool
+        Also evaluate the lawnmower sweep from this plan's starts (a second row, method ``lawnmower``).
     """
 
     suite: str
@@ -57,6 +59,7 @@ class Task:
     kind: str = "protocol"
     assignment: str = ""
     keep_paths: bool = False
+    lawnmower: bool = False
 
 
 def solver_options(settings: ExperimentSettings, planner: str) -> dict[str, Any]:
@@ -116,7 +119,11 @@ def protocol_tasks(
     settings: ExperimentSettings,
     methods: Sequence[str] = METHODS,
 ) -> list[Task]:
-    """The protocol's tasks: every map x run x method x planner mode.
+    """The protocol's tasks: every map x run x method x planner mode (objective ``ergodic``), and the comparisons.
+
+    With ``settings.comparisons``, each map x run x planner mode also gets a ``multi_optimized`` task with
+    objective ``detection`` (method :data:`~ergosar.experiments.settings.DETECTION_METHOD`) whose row is
+    followed by the lawnmower sweep from its starts.
 
     Parameters
     ----------
@@ -145,7 +152,16 @@ def protocol_tasks(
             if method == "single_random" and len(doc["team"]) == 1 and settings.own_single_random:
                 start = single_random_start(doc["team"][0], run)
                 problem.update(method="fixed", starts=[start] * int(doc["team"][0]["count"]))
+            problem.setdefault("objective", "ergodic")
             tasks.append(Task(suite, team, mi, name, run, method, planner, problem, keep_paths=(mi == 0 and run == 0)))
+    if settings.comparisons:
+        for (mi, (name, doc)), run in itertools.product(enumerate(maps), range(runs)):
+            for planner in planner_modes(team):
+                problem = dict(doc)
+                problem.update(
+                    method="multi_optimized", objective="detection", seed=run, options=solver_options(settings, planner)
+                )
+                tasks.append(Task(suite, team, mi, name, run, DETECTION_METHOD, planner, problem, lawnmower=True))
     return tasks
 
 

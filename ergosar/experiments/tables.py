@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from ergosar.experiments.settings import BASELINE, METHODS, PAPER_IMPROVEMENTS
+from ergosar.experiments.settings import BASELINE, COMPARISONS, METHODS, PAPER_IMPROVEMENTS
 
 RUN_COLUMNS: tuple[str, ...] = (
     "suite",
@@ -32,18 +32,25 @@ RUN_COLUMNS: tuple[str, ...] = (
     "method",
     "planner",
     "planned_as",
+    "objective",
     "ergodic_metric",
     "ergodic_metric_unit",
     "coverage_25",
     "coverage_50",
     "coverage_100",
+    "detected_25",
+    "detected_50",
+    "detected_100",
     "time_to_detect_s",
     "detection_prob",
     "wall_s",
     "status",
     "screened",
 )
-"""Columns of ``runs.csv`` (one row a planning run)."""
+"""Columns of ``runs.csv`` (one row a planning run). ``detected_25/50/100`` are POS(t), the expected share
+of targets drawn from the map detected by 25/50/100% of the horizon, and ``time_to_detect_s`` the expected
+time to the first detection (undetected targets counted at the horizon), see :func:`planner.evaluate_plan`;
+``objective`` is what the plan minimised (``none`` for the lawnmower)."""
 
 EXHAUSTIVE_COLUMNS: tuple[str, ...] = (*RUN_COLUMNS[:7], "assignment", *RUN_COLUMNS[7:])
 """Columns of ``exhaustive.csv``."""
@@ -64,6 +71,9 @@ SUMMARY_COLUMNS: tuple[str, ...] = (
     "coverage_25",
     "coverage_50",
     "coverage_100",
+    "detected_25",
+    "detected_50",
+    "detected_100",
     "time_to_detect_s",
     "wall_s",
 )
@@ -78,10 +88,24 @@ _FLOATS = {
     "coverage_25",
     "coverage_50",
     "coverage_100",
+    "detected_25",
+    "detected_50",
+    "detected_100",
     "time_to_detect_s",
     "detection_prob",
     "wall_s",
 }
+_MEANS = (
+    "coverage_25",
+    "coverage_50",
+    "coverage_100",
+    "detected_25",
+    "detected_50",
+    "detected_100",
+    "time_to_detect_s",
+    "wall_s",
+)
+"""Columns of a summary row that are plain means over the group's runs (missing in old CSVs: NaN)."""
 _INTS = {"map", "run", "screened"}
 
 
@@ -145,11 +169,14 @@ def ratio_improvement(a: Sequence[float], b: Sequence[float]) -> tuple[float, fl
 def improvement_table(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
     """Summarise runs per suite / team / planner / method, with the improvement over ``single_random``.
 
+    The comparison rows (``multi_optimized_detection``, ``lawnmower``) get the same columns; their
+    "improvement" is that of their ergodic metric, which they do not minimise.
+
     Returns
     -------
     list of dict
         One dict per group with the keys of :data:`SUMMARY_COLUMNS`; groups ordered by suite, team,
-        planner, then method in :data:`~ergosar.experiments.settings.METHODS` order.
+        planner, then method in :data:`~ergosar.experiments.settings.METHODS` order, then the comparisons.
     """
     groups: dict[tuple[str, str, str], dict[str, dict[tuple[int, int], Mapping[str, Any]]]] = {}
     copies: list[dict[str, Any]] = [dict(r) for r in rows]
@@ -168,7 +195,8 @@ def improvement_table(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]
         suite, team, planner = key
         by_method = groups[key]
         base = by_method.get(BASELINE, {})
-        methods = [m for m in METHODS if m in by_method] + sorted(m for m in by_method if m not in METHODS)
+        known = (*METHODS, *COMPARISONS)
+        methods = [m for m in known if m in by_method] + sorted(m for m in by_method if m not in known)
         for m in methods:
             runs = by_method[m]
             keys = sorted(runs)
@@ -206,9 +234,38 @@ def improvement_table(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]
                 "median_paired_pct": med,
                 "win_rate": win,
             }
-            for col in ("coverage_25", "coverage_50", "coverage_100", "time_to_detect_s", "wall_s"):
-                row[col] = _mean_se(np.array([float(runs[k][col]) for k in keys]))[0]
+            for col in _MEANS:
+                row[col] = _mean_se(np.array([float(runs[k].get(col, math.nan)) for k in keys]))[0]
             out.append(row)
+    return out
+
+
+def pos_curves(rows: Iterable[Mapping[str, Any]], fractions: Sequence[float]) -> list[dict[str, Any]]:
+    """Mean POS(t) per suite / team / planner / method, at ``fractions`` of the horizon.
+
+    Rows carry ``pos_curve`` (POS at each fraction, :func:`ergosar.experiments.runner.run_task`); rows
+    without one (errors) are left out. Returns dicts ``suite, team, planner, method, n, fractions, pos``.
+    """
+    groups: dict[tuple[str, str, str, str], list[list[float]]] = {}
+    for r in rows:
+        curve = r.get("pos_curve")
+        if isinstance(curve, list) and len(curve) == len(fractions):
+            key = (str(r["suite"]), str(r["team"]), str(r["planner"]), str(r["method"]))
+            groups.setdefault(key, []).append([float(v) for v in curve])
+    out = []
+    for (suite, team, planner, method), curves in sorted(groups.items()):
+        mean = np.mean(np.array(curves), axis=0)
+        out.append(
+            {
+                "suite": suite,
+                "team": team,
+                "planner": planner,
+                "method": method,
+                "n": len(curves),
+                "fractions": [float(f) for f in fractions],
+                "pos": [round(float(v), 6) for v in mean],
+            }
+        )
     return out
 
 
@@ -265,8 +322,15 @@ def _pct(v: float, se: float | None = None) -> str:
     return f"{v:.1f} ± {se:.1f}%"
 
 
+def _num(v: Any, fmt: str) -> str:
+    return format(float(v), fmt) if v is not None and math.isfinite(float(v)) else "–"
+
+
 def table_lines(table: Sequence[Mapping[str, Any]]) -> list[list[str]]:
-    """The improvement table as rows of strings (header first): spectral planner, ``auto`` as extra columns."""
+    """The improvement table as rows of strings (header first): spectral planner, ``auto`` as extra columns.
+
+    ``det@X%`` is the share of targets detected by X% of the horizon (POS), beside the ergodic metric.
+    """
     header = [
         "suite",
         "team",
@@ -277,8 +341,9 @@ def table_lines(table: Sequence[Mapping[str, Any]]) -> list[list[str]]:
         "paper",
         "median paired",
         "wins",
-        "cov@50%",
-        "cov@100%",
+        "det@25%",
+        "det@50%",
+        "det@100%",
         "time to detect (s)",
         "auto (joint) planner: metric",
         "auto: improvement",
@@ -300,9 +365,10 @@ def table_lines(table: Sequence[Mapping[str, Any]]) -> list[list[str]]:
                 _pct(float(r["paper_pct"])),
                 _pct(float(r["median_paired_pct"])),
                 f"{r['win_rate']:.0%}" if math.isfinite(float(r["win_rate"])) else "–",
-                f"{r['coverage_50']:.3f}",
-                f"{r['coverage_100']:.3f}",
-                f"{r['time_to_detect_s']:.1f}",
+                _num(r.get("detected_25"), ".3f"),
+                _num(r.get("detected_50"), ".3f"),
+                _num(r.get("detected_100"), ".3f"),
+                _num(r.get("time_to_detect_s"), ".1f"),
                 f"{a['ergodic_mean']:.3e}" if a else "",
                 _pct(float(a["improvement_pct"]), float(a["improvement_se"])) if a else "",
             ]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from ergosar.experiments import ExperimentSettings
 from ergosar.experiments.suites import _in_polygon, exhaustive_tasks, single_random_start, synthetic_tasks
 
@@ -9,14 +11,21 @@ from ergosar.experiments.suites import _in_polygon, exhaustive_tasks, single_ran
 def test_task_counts_and_seeds() -> None:
     s = ExperimentSettings(horizon_steps=40, own_single_random=True)
     hom = synthetic_tasks("homogeneous", 2, 3, s)
-    assert len(hom) == 2 * 3 * 4
+    # the protocol's four methods (objective ergodic) and multi_optimized with objective detection, whose
+    # task also yields the lawnmower row
+    assert len(hom) == 2 * 3 * 5
+    det = [t for t in hom if t.method == "multi_optimized_detection"]
+    assert len(det) == 6 and all(t.lawnmower for t in det) and not any(t.lawnmower for t in hom if t not in det)
+    assert all(t.problem["objective"] == "detection" and t.problem["method"] == "multi_optimized" for t in det)
+    assert all(t.problem["objective"] == "ergodic" for t in hom if t not in det)
+    assert len(synthetic_tasks("homogeneous", 2, 3, replace(s, comparisons=False))) == 2 * 3 * 4
     het = synthetic_tasks("heterogeneous", 1, 2, s)
-    assert len(het) == 2 * 4 * 2 and {t.planner for t in het} == {"spectral", "auto"}
+    assert len(het) == 2 * 5 * 2 and {t.planner for t in het} == {"spectral", "auto"}
     assert all(t.problem["seed"] == t.run for t in hom)
     sr = [t for t in hom if t.method == "single_random"]
     assert all(t.problem["method"] == "fixed" and len(set(map(tuple, t.problem["starts"]))) == 1 for t in sr)
     assert all(t.problem["method"] == "single_random" for t in het if t.method == "single_random")
-    plain = synthetic_tasks("homogeneous", 1, 1, ExperimentSettings(horizon_steps=40))
+    plain = synthetic_tasks("homogeneous", 1, 1, ExperimentSettings(horizon_steps=40, comparisons=False))
     assert {t.problem["method"] for t in plain} == {t.method for t in plain}
     ex = exhaustive_tasks(1, s)
     assert ex[0].method == "multi_optimized" and all(t.method == "fixed" for t in ex[1:])

@@ -13,8 +13,10 @@ from ergosar.experiments.tables import (
     exhaustive_gap,
     format_markdown,
     improvement_table,
+    pos_curves,
     ratio_improvement,
     read_runs,
+    table_lines,
     targets,
     write_summary,
 )
@@ -101,3 +103,41 @@ def test_exhaustive_gap() -> None:
     (g,) = exhaustive_gap(rows)
     assert g["best"] == 1.0 and g["best_assignment"] == "c0+c1" and g["n_assignments"] == 3
     assert g["gap_pct"] == pytest.approx(50.0) and g["rank"] == 2 and g["median"] == 2.0
+
+
+def test_detection_columns_beside_the_ergodic_metric(tmp_path: Path) -> None:
+    rows = read_runs(_write_csv(tmp_path / "runs.csv"))
+    # a CSV from before the detection columns: the table says "–" rather than failing
+    assert "–" in table_lines(improvement_table(rows))[1][9:12]
+    for r in rows:
+        r.update(detected_25=0.1, detected_50=0.3, detected_100=0.5 if r["method"] != "multi_optimized" else 0.9)
+    extra = [
+        dict(r, method="lawnmower", ergodic_metric=8.0, detected_100=0.7)
+        for r in rows
+        if r["method"] == "single_random"
+    ]
+    table = improvement_table(rows + extra)
+    assert [r["method"] for r in table][-1] == "lawnmower"
+    lines = table_lines(table)
+    assert lines[0][9:13] == ["det@25%", "det@50%", "det@100%", "time to detect (s)"]
+    by = {line[2]: line for line in lines[1:]}
+    assert by["multi_optimized"][9:13] == ["0.100", "0.300", "0.900", "100.0"]
+    assert by["lawnmower"][11] == "0.700" and by["lawnmower"][5].startswith("-100.0")
+    curves = pos_curves(
+        [
+            {"suite": "s", "team": "t", "planner": "p", "method": "m", "pos_curve": c}
+            for c in ([0, 0.2, 0.4], [0, 0.4, 0.6])
+        ],
+        (0.0, 0.5, 1.0),
+    )
+    assert curves == [
+        {
+            "suite": "s",
+            "team": "t",
+            "planner": "p",
+            "method": "m",
+            "n": 2,
+            "fractions": [0.0, 0.5, 1.0],
+            "pos": [0.0, 0.3, 0.5],
+        }
+    ]

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import csv
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
 from ergosar.experiments import ExperimentSettings, run_experiment
+from ergosar.experiments.settings import COMPARISONS, METHODS
 from ergosar.experiments.tables import RUN_COLUMNS
 
 REQUIRED = (
@@ -38,6 +40,7 @@ TINY = ExperimentSettings(
     },
     real_grid=32,
     exhaustive_maps=1,
+    comparisons=False,
 )
 
 
@@ -83,6 +86,49 @@ def test_tiny_synthetic_suite_end_to_end(tmp_path: Path) -> None:
     assert len(_csv(tmp_path / "summary.csv")) == 4 + 8
 
 
+def test_detection_and_lawnmower_rows_beside_the_protocol(tmp_path: Path) -> None:
+    settings = replace(TINY, comparisons=True)
+    res = run_experiment(
+        tmp_path,
+        suites=["synthetic"],
+        teams=["homogeneous"],
+        settings=settings,
+        maps=1,
+        runs=1,
+        jobs=1,
+        exhaustive=False,
+        progress=False,
+    )
+    rows = {r["method"]: r for r in _csv(tmp_path / "runs.csv")}
+    assert list(rows) == [*METHODS, *COMPARISONS]
+    assert {m: rows[m]["objective"] for m in rows} == {
+        **dict.fromkeys(METHODS, "ergodic"),
+        "multi_optimized_detection": "detection",
+        "lawnmower": "none",
+    }
+    assert rows["multi_optimized_detection"]["planned_as"] == "multi_optimized"
+    for m, r in rows.items():
+        d25, d50, d100 = (float(r[f"detected_{x}"]) for x in (25, 50, 100))
+        assert 0 <= d25 <= d50 <= d100 <= 1, m
+        assert 0 < float(r["time_to_detect_s"]) <= 39, m
+        assert float(r["detection_prob"]) == pytest.approx(d100, abs=1e-6), m
+    # the lawnmower starts where the detection plan starts
+    paths = {r["method"]: r for r in res["rows"]}
+    assert paths["lawnmower"]["map"] == paths["multi_optimized_detection"]["map"]
+    summary = {r["method"]: r for r in _csv(tmp_path / "summary.csv")}
+    assert set(summary) == set(rows) and float(summary["lawnmower"]["detected_100"]) == pytest.approx(
+        float(rows["lawnmower"]["detected_100"]), rel=1e-5
+    )
+    md = (tmp_path / "table.md").read_text()
+    assert "det@25% | det@50% | det@100% | time to detect (s)" in md
+    assert "| multi_optimized_detection |" in md and "| lawnmower |" in md
+    curves = {c["method"]: c for c in json.loads((tmp_path / "pos_curves.json").read_text())}
+    assert set(curves) == set(rows)
+    for m, c in curves.items():
+        assert c["pos"] == sorted(c["pos"]) and c["pos"][-1] == pytest.approx(float(rows[m]["detected_100"]), abs=1e-5)
+    assert (tmp_path / "pos_synthetic_homogeneous.png").stat().st_size > 1000
+
+
 def test_cli_parallel_two_workers(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from ergosar.cli import main
 
@@ -104,6 +150,7 @@ def test_cli_parallel_two_workers(tmp_path: Path, capsys: pytest.CaptureFixture[
             "--iterations",
             "10",
             "--no-exhaustive",
+            "--no-comparisons",
             "--no-figures",
             "--out",
             str(tmp_path),

@@ -1,17 +1,21 @@
 """Reduced start-location experiment (``make bench-experiment``): all four suites, fewer maps and runs.
 
 Same problem sizes and solver settings as the full protocol (``ergosar experiment``), with 6 maps x 3 runs
-per suite (the real suite: its 4 sites) and the exhaustive gap on 5 maps: 460 runs, 178 s measured on
-2 cores. Writes runs.csv, summary.csv, table.md and the figures to ``--out`` and prints the table.
+per suite (the real suite: its 4 sites) and the exhaustive gap on 5 maps, plus the comparisons beside the
+protocol (``multi_optimized`` with objective ``detection`` and the lawnmower sweep from its starts). Writes
+runs.csv, summary.csv, table.md, pos_curves.json and the figures to ``--out``, prints the table and writes
+the ``experiment`` section of docs/benchmarks.md (``--no-report``: not).
 """
 
 from __future__ import annotations
 
 import argparse
+import shutil
 import sys
 import time
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 from rich.console import Console
 
@@ -28,6 +32,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--maps", type=int, default=6)
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--exhaustive-maps", type=int, default=5)
+    ap.add_argument("--no-report", action="store_true", help="do not write the section of docs/benchmarks.md")
     args = ap.parse_args(argv)
     settings = replace(ExperimentSettings(), exhaustive_maps=args.exhaustive_maps)
     suites = ["synthetic", "real"] if available() else ["synthetic"]
@@ -50,10 +55,59 @@ def main(argv: list[str] | None = None) -> int:
             f"ordering {'holds' if t['ordering'] else 'does not hold'}"
         )
     n = len(res["rows"]) + len(res["exhaustive"])
-    print(
-        f"bench-experiment: {n} planning runs on {args.jobs} workers in {time.perf_counter() - t0:.0f} s -> {args.out}"
-    )
+    wall = time.perf_counter() - t0
+    print(f"bench-experiment: {n} planning runs on {args.jobs} workers in {wall:.0f} s -> {args.out}")
+    if not args.no_report:
+        write_report(res, n, wall, args)
     return 0
+
+
+def write_report(res: dict[str, Any], n: int, wall: float, args: argparse.Namespace) -> None:
+    """The ``experiment`` section of docs/benchmarks.md: the paper's targets and the detection comparison."""
+    from report import DOC, write_section
+
+    from ergosar.experiments.tables import detection_comparison, detection_markdown, targets
+
+    md = [
+        "## Experiments (the paper's protocol, and detection beside it)",
+        "",
+        f"Reduced protocol: {args.maps} maps x {args.runs} runs per suite (real: its sites), exhaustive gap on "
+        f"{args.exhaustive_maps} maps; {n} planning runs on {args.jobs} workers in {wall:.0f} s (shared CPU). "
+        "Full protocol and figures: [docs/experiments.md](experiments.md).",
+        "",
+        "| suite | team | multi_optimized improvement over single_random | paper | met | ordering |",
+        "|---|---|---:|---:|---|---|",
+    ]
+    for t in targets(res["table"]):
+        md.append(
+            f"| {t['suite']} | {t['team']} | {t['improvement_pct']:.1f}% | {t['paper_pct']:.2f}% | "
+            f"{'yes' if t['met_improvement'] else 'no'} | {'holds' if t['ordering'] else 'fails'} |"
+        )
+    md += ["", *detection_markdown(res["table"]), ""]
+    for r in detection_comparison(res["table"]):
+        if r["method"] != "multi_optimized_detection":
+            continue
+        ttd, lm = r["ttd_vs_single_random"], r["ttd_vs_lawnmower"]
+        md.append(
+            f"- {r['suite']} {r['team']}: the detection objective's time to detect is {ttd:.2f}x single_random's "
+            f"(issue-11 target on synthetic maps <= 0.55x: {'met' if ttd <= 0.55 else f'missed by {ttd - 0.55:.2f}'}"
+            f") and {lm:.2f}x the lawnmower's (target <= 0.85x: "
+            f"{'met' if lm <= 0.85 else f'missed by {lm - 0.85:.2f}'}); detected by the horizon "
+            f"{r['detected_100']:.3f} (target >= 0.93 on the issue's maps), by half {r['detected_50']:.3f} (>= 0.88)."
+        )
+    figures = []
+    for png in sorted(args.out.glob("pos_*.png")):
+        target = DOC.parent / f"experiment_{png.name}"
+        shutil.copy(png, target)
+        figures.append(f"![{png.stem.replace('_', ' ')}]({target.name})")
+    md += [
+        "",
+        "The issue's detection targets are stated for its own five maps (4 robots, T = 800, point sensors); this "
+        "suite's maps, teams (Gaussian sensors) and T = 300 differ, so the comparison is indicative.",
+        "",
+        *figures,
+    ]
+    write_section("experiment", "\n".join(md), command="make bench-experiment")
 
 
 if __name__ == "__main__":

@@ -404,6 +404,81 @@ def targets(table: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
+DETECTION_ROWS: tuple[str, ...] = ("single_random", "multi_optimized", "multi_optimized_detection", "lawnmower")
+"""Methods of the detection comparison, the ergodic baseline first."""
+
+
+def detection_comparison(table: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Per suite / team (spectral planner): detection of the baseline, the ergodic plan, the detection plan
+    and the lawnmower, with ratios to ``single_random`` and of the detection plan to the lawnmower.
+
+    Returns dicts ``suite, team, method, detected_25, detected_50, detected_100, time_to_detect_s,
+    ttd_vs_single_random`` (time to detect / that of ``single_random``), ``d50_vs_single_random``,
+    ``d100_vs_single_random`` (shares detected / those of ``single_random``) and, on the detection row,
+    ``ttd_vs_lawnmower``.
+    """
+    out = []
+    order = {"synthetic": 0, "real": 1, "homogeneous": 0, "heterogeneous": 1}
+    keys = sorted(
+        {(r["suite"], r["team"]) for r in table if r["planner"] != "auto"},
+        key=lambda k: (order.get(k[0], 9), k[0], order.get(k[1], 9), k[1]),
+    )
+    for suite, team in keys:
+        by = {r["method"]: r for r in table if r["suite"] == suite and r["team"] == team and r["planner"] != "auto"}
+        base = by.get(BASELINE)
+        if base is None or not any(m in by for m in COMPARISONS):
+            continue
+
+        def ratio(a: Any, b: Any) -> float:
+            fa, fb = float(a), float(b)
+            return fa / fb if math.isfinite(fa) and math.isfinite(fb) and fb > 0 else math.nan
+
+        for m in DETECTION_ROWS:
+            r = by.get(m)
+            if r is None:
+                continue
+            row = {
+                "suite": suite,
+                "team": team,
+                "method": m,
+                **{k: float(r.get(k, math.nan)) for k in ("detected_25", "detected_50", "detected_100")},
+                "time_to_detect_s": float(r["time_to_detect_s"]),
+                "ttd_vs_single_random": ratio(r["time_to_detect_s"], base["time_to_detect_s"]),
+                "d50_vs_single_random": ratio(r.get("detected_50", math.nan), base.get("detected_50", math.nan)),
+                "d100_vs_single_random": ratio(r.get("detected_100", math.nan), base.get("detected_100", math.nan)),
+                "ttd_vs_lawnmower": math.nan,
+            }
+            if m == "multi_optimized_detection" and "lawnmower" in by:
+                row["ttd_vs_lawnmower"] = ratio(r["time_to_detect_s"], by["lawnmower"]["time_to_detect_s"])
+            out.append(row)
+    return out
+
+
+def detection_markdown(table: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The detection comparison (:func:`detection_comparison`) as Markdown lines (empty without comparisons)."""
+    rows = detection_comparison(table)
+    if not rows:
+        return []
+    md = [
+        "Detection (spectral planner; POS = expected share of targets drawn from the map detected by 25/50/100% "
+        "of the horizon; ratios to single_random, and of the detection objective's time to detect to the "
+        "lawnmower's from the same starts):",
+        "",
+        "| suite | team | method | det@25% | det@50% | det@100% | time to detect (s) | x single_random: time "
+        "to detect | det@50% | det@100% | time to detect x lawnmower |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        md.append(
+            f"| {r['suite']} | {r['team']} | {r['method']} | {_num(r['detected_25'], '.3f')} | "
+            f"{_num(r['detected_50'], '.3f')} | {_num(r['detected_100'], '.3f')} | "
+            f"{_num(r['time_to_detect_s'], '.1f')} | {_num(r['ttd_vs_single_random'], '.2f')} | "
+            f"{_num(r['d50_vs_single_random'], '.2f')} | {_num(r['d100_vs_single_random'], '.2f')} | "
+            f"{_num(r['ttd_vs_lawnmower'], '.2f') if math.isfinite(r['ttd_vs_lawnmower']) else ''} |"
+        )
+    return md
+
+
 def format_markdown(
     table: Sequence[Mapping[str, Any]],
     gap: Sequence[Mapping[str, Any]] = (),
@@ -416,6 +491,9 @@ def format_markdown(
     lines = table_lines(table)
     md = ["| " + " | ".join(lines[0]) + " |", "|" + "---|" * len(lines[0])]
     md += ["| " + " | ".join(r) + " |" for r in lines[1:]]
+    det = detection_markdown(table)
+    if det:
+        md += ["", *det]
     tg = targets(table)
     if tg:
         md += ["", "| suite | team | multi_optimized improvement | paper | met | ordering sr > mr > so >= mo |"]

@@ -126,7 +126,7 @@ def _execute(
     status_code=201,
     response_model=StatusInfo,
     name="execute_plan_search",
-    summary="Plan an ergodic search (asynchronously)",
+    summary="Plan a search for detection or ergodic coverage (asynchronously)",
     responses=_EXECUTE_RESPONSES,
 )
 def execute_plan_search(

@@ -215,7 +215,12 @@ class PlanOptions(_Model):
         description="wall-clock budget of the planner (seconds, at most 3600); when spent the plan is returned "
         "with status 'time_limit'. Default: none (the solver's tolerance and max_iterations stop it)",
     )
-    n_coefficients: Annotated[int, Field(ge=2, le=MAX_COEFFICIENTS)] | Literal["auto"] = Field(
+    # 'auto' as a string with a pattern, not a const: OpenAPI client generators parse an integer | string
+    # union of primitives, but not an integer | const one
+    n_coefficients: (
+        Annotated[int, Field(ge=2, le=MAX_COEFFICIENTS)]
+        | Annotated[str, StringConstraints(pattern="^auto$", max_length=4)]
+    ) = Field(
         default="auto",
         description=f"cosine coefficients per axis, 2..{MAX_COEFFICIENTS}, or 'auto' (default): sized to the site "
         "and the smallest sensor footprint (at least 10)",

@@ -17,7 +17,8 @@ from geo import errors
 from geo.damage import DAMAGE_CLASSES, DEFAULT_LABEL_TABLE, DamageSet, rasterize_damage, read_damage
 from geo.georef import Georeference
 from geo.io import RasterInfo, configure_gdal, inspect_raster
-from geo.output import candidates_feature_collection, plan_to_geojson
+from geo.nogo import OUTSIDE_IMAGERY, NoGoZone, parse_no_go_zones
+from geo.output import candidates_feature_collection, no_go_feature_collection, plan_to_geojson
 from geo.problem import scene_to_problem
 from geo.scene import DEFAULT_BACKGROUND_WEIGHT, DEFAULT_DAMAGE_WEIGHTS, Scene, SceneOptions, build_scene
 from geo.zones import StartZone, TypeCandidates, parse_start_zones
@@ -29,6 +30,8 @@ __all__ = [
     "DEFAULT_LABEL_TABLE",
     "DamageSet",
     "Georeference",
+    "NoGoZone",
+    "OUTSIDE_IMAGERY",
     "RasterInfo",
     "Scene",
     "SceneOptions",
@@ -39,6 +42,8 @@ __all__ = [
     "configure_gdal",
     "errors",
     "inspect_raster",
+    "no_go_feature_collection",
+    "parse_no_go_zones",
     "parse_start_zones",
     "plan_to_geojson",
     "rasterize_damage",

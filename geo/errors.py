@@ -42,3 +42,44 @@ class NoStartZoneError(GeoError, ValueError):
     def __init__(self, robot_type: str, message: str) -> None:
         super().__init__(message)
         self.robot_type = robot_type
+
+
+class NoGoZoneError(GeoError, ValueError):
+    """No-go zones make a plan impossible for a robot type (subclasses say how).
+
+    Parameters
+    ----------
+    message
+        The full user-safe message (names the zone(s) and the type).
+    no_go_zones
+        Names of the no-go zones responsible.
+    robot_type
+        The robot type that cannot be planned, or ``None`` when every type is concerned.
+    start_zone
+        The start zone concerned, if any.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        no_go_zones: tuple[str, ...] = (),
+        robot_type: str | None = None,
+        start_zone: str | None = None,
+    ) -> None:
+        super().__init__(message)
+        self.no_go_zones = no_go_zones
+        self.robot_type = robot_type
+        self.start_zone = start_zone
+
+
+class StartZoneInNoGoZoneError(NoGoZoneError):
+    """A start zone lies entirely inside no-go zones closed to every team type allowed to start there."""
+
+
+class StartZonesBlockedError(NoGoZoneError):
+    """Every start zone of a robot type lies inside no-go zones closed to that type."""
+
+
+class UnreachableInformationError(NoGoZoneError):
+    """No-go zones cut the site so that a robot type cannot reach most of the information open to it."""

@@ -522,21 +522,37 @@ def write_canvas(
     return out
 
 
-def write_information_map(path: str | os.PathLike[str], grid: npt.ArrayLike, georef: Georeference) -> Path:
-    """Write a planner grid (row 0 south) as a float32 single-band GeoTIFF in the working CRS.
+def write_information_map(
+    path: str | os.PathLike[str],
+    grid: npt.ArrayLike,
+    georef: Georeference,
+    *,
+    closed: npt.ArrayLike | None = None,
+) -> Path:
+    """Write a planner grid (row 0 south) as a float32 GeoTIFF in the working CRS.
 
     Parameters
     ----------
     path
         Output file.
     grid
-        ``(ny, nx)`` values, row 0 at y = 0 (south); flipped to north-up for the file.
+        ``(ny, nx)`` values, row 0 at y = 0 (south); flipped to north-up for the file (band 1,
+        ``information``).
     georef
         Gives the CRS and the affine ``pixel -> CRS`` (:attr:`Georeference.grid_transform`).
+    closed
+        Optional ``(ny, nx)`` fraction (0..1) of each cell inside no-go zones closed to every robot type,
+        same orientation: written as band 2, ``closed``.
     """
     arr = georef.grid_to_raster(np.asarray(grid, dtype=np.float32))
     if arr.shape != georef.shape:
         raise ValueError(f"grid shape {arr.shape} does not match the georeference {georef.shape}")
+    bands = [arr]
+    if closed is not None:
+        c = georef.grid_to_raster(np.asarray(closed, dtype=np.float32))
+        if c.shape != arr.shape:
+            raise ValueError(f"closed shape {c.shape} does not match the grid {arr.shape}")
+        bands.append(c)
     out = Path(path)
     with (
         gdal_env(),
@@ -546,16 +562,19 @@ def write_information_map(path: str | os.PathLike[str], grid: npt.ArrayLike, geo
             driver="GTiff",
             width=arr.shape[1],
             height=arr.shape[0],
-            count=1,
+            count=len(bands),
             dtype="float32",
             crs=georef.crs,
             transform=georef.grid_transform,
             compress="deflate",
         ) as dst,
     ):
-        dst.write(arr, 1)
+        dst.write(np.stack(bands))
         dst.update_tags(1, CONTENT="information map, normalised to sum 1 over the valid footprint")
         dst.set_band_description(1, "information")
+        if closed is not None:
+            dst.update_tags(2, CONTENT="fraction of the cell inside no-go zones closed to every robot type")
+            dst.set_band_description(2, "closed")
     _check_written(out)
     return out
 

@@ -343,9 +343,9 @@ def _site_features(scene: Any) -> dict[str, list[dict[str, Any]]]:
             _crs_feature(g, {"name": z.name, "robot_types": ",".join(types) if types else "", "index": i})
         )
     for i, z in enumerate(getattr(scene, "no_go_zones", None) or []):
-        g = getattr(z, "geometry", z)
-        name = getattr(z, "name", f"no-go-{i}")
-        out["no_go_zones"].append(_crs_feature(shapely.transform(g, to_crs), {"name": name, "index": i}))
+        types = list(z.robot_types) if z.robot_types is not None else None
+        props = {"name": z.name, "robot_types": ",".join(types) if types else "", "source": z.source, "index": i}
+        out["no_go_zones"].append(_crs_feature(shapely.transform(z.geometry, to_crs), props))
     polys = getattr(scene, "damage_polygons", None)
     classes = getattr(scene, "damage_classes", None)
     if polys is not None and classes is not None:

@@ -87,6 +87,32 @@ def candidates_feature_collection(scene: Scene) -> dict[str, Any]:
     return {"type": "FeatureCollection", "features": feats}
 
 
+def no_go_feature_collection(scene: Scene) -> dict[str, Any]:
+    """The scene's no-go zones as an RFC 7946 FeatureCollection (one Polygon / MultiPolygon per zone).
+
+    Properties: ``name``, ``robot_types`` (list, or ``null`` = every type), ``source`` (``input``,
+    ``obstacles``, ``outside_imagery``), ``area_m2``.
+    """
+    feats: list[dict[str, Any]] = []
+    for z in scene.no_go_zones:
+        polys = [_polygon_lonlat(scene, p) for p in shapely.get_parts(z.geometry) if p.geom_type == "Polygon"]
+        if not polys:
+            continue
+        geometry = (
+            polys[0]
+            if len(polys) == 1
+            else {"type": "MultiPolygon", "coordinates": [p["coordinates"] for p in polys]}
+        )
+        props = {
+            "name": z.name,
+            "robot_types": list(z.robot_types) if z.robot_types is not None else None,
+            "source": z.source,
+            "area_m2": round(float(z.geometry.area), 3),
+        }
+        feats.append({"type": "Feature", "geometry": geometry, "properties": props})
+    return {"type": "FeatureCollection", "features": feats}
+
+
 def _start_zone(
     tc: TypeCandidates | None, spec_type: AgentType | None, start_ref: Mapping[str, Any], start_xy: Sequence[float]
 ) -> str | None:

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from geo.errors import InvalidGeometryError
+from geo.nogo import spec_entries
 from geo.scene import Scene
 
 if TYPE_CHECKING:  # imported when called: ``import geo`` does not load the planner
@@ -32,7 +33,8 @@ def scene_to_problem(
     options: Mapping[str, Any] | None = None,
     use_regions: bool = True,
 ) -> ProblemSpec:
-    """Build the planning problem: the scene's map and domain, the team with each type's start sets.
+    """Build the planning problem: the scene's map and domain, the team with each type's start sets and
+    the scene's no-go zones (:func:`geo.nogo.spec_entries`).
 
     Parameters
     ----------
@@ -104,10 +106,12 @@ def scene_to_problem(
         "method": method,
         "seed": seed,
     }
+    from planner.spec import ProblemSpec
+
+    if scene.no_go_zones and "no_go_zones" in ProblemSpec.model_fields:  # TEMP until the planner's spec lands
+        doc["no_go_zones"] = spec_entries(scene.no_go_zones, width=scene.domain[0], height=scene.domain[1])
     if starts is not None:
         doc["starts"] = [[float(x), float(y)] for x, y in starts]
     if options is not None:
         doc["options"] = dict(options)
-    from planner.spec import ProblemSpec
-
     return ProblemSpec.model_validate(doc)

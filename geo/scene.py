@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -33,6 +33,15 @@ from geo.damage import DAMAGE_CLASSES, rasterize_damage, read_damage
 from geo.errors import EmptySceneError
 from geo.georef import Georeference, metres_per_unit, transform_xy, utm_crs_for
 from geo.io import RasterInfo
+from geo.nogo import (
+    NoGoZone,
+    check_reachable,
+    closed_fraction,
+    obstacle_zone,
+    outside_imagery_zone,
+    parse_no_go_zones,
+    zones_to_domain,
+)
 from geo.zones import StartZone, TypeCandidates, build_candidates, parse_start_zones, zone_types
 
 DEFAULT_DAMAGE_WEIGHTS: dict[str, float] = {
@@ -48,6 +57,15 @@ background polygons add nothing beyond :attr:`SceneOptions.background_weight`)."
 
 DEFAULT_BACKGROUND_WEIGHT = 0.01
 """Information per unit cell area everywhere on the footprint, so the search still explores."""
+
+DEFAULT_BUILDING_WEIGHT = DEFAULT_DAMAGE_WEIGHTS["unclassified"]
+"""Weight of an unlabelled building footprint (the ``buildings`` prior): that of an un-classified building."""
+
+DEFAULT_OBSTACLE_BUFFER_M = 1.0
+"""Metres the building footprints grow by when they become obstacles (half a ground robot's width, and a margin)."""
+
+Prior = Literal["damage", "buildings", "uniform"]
+"""Which information prior a scene used: damage classes, unlabelled building footprints, or uniform."""
 
 
 class SceneOptions(BaseModel):
@@ -80,6 +98,23 @@ class SceneOptions(BaseModel):
         The footprint mask is read at this many times the planning resolution (default 4).
     samples_per_region
         Candidate points sampled inside each start region (for display and point-based planning).
+    no_go_zones_crs, buildings_crs
+        Force the CRS of the no-go zones' / buildings' coordinates (default: ``crs`` member, else CRS84).
+    outside_imagery
+        ``"no_go"`` (default): the domain outside the valid footprint is a no-go zone for every type
+        (:data:`geo.nogo.OUTSIDE_IMAGERY`: a ground robot must not drive off the mapped area, and nothing is
+        to be found there); ``"allowed"``: robots may cross it.
+    outside_imagery_tolerance_m
+        Metres the outside-imagery zone grows by and its simplification tolerance (default: half a
+        planning cell, at least 1 m).
+    obstacles_from_damage
+        Robot types for which the damage polygons (or, without damage, the buildings) are no-go zones
+        (:data:`geo.nogo.OBSTACLES`); ``background`` polygons are not obstacles.
+    obstacle_buffer_m
+        Metres those footprints grow by (default :data:`DEFAULT_OBSTACLE_BUFFER_M`).
+    building_weight
+        Weight per unit covered area of a building footprint in the ``buildings`` prior (default
+        :data:`DEFAULT_BUILDING_WEIGHT`).
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -100,6 +135,13 @@ class SceneOptions(BaseModel):
     fill_tolerance: float = Field(default=0.0, ge=0)
     footprint_supersample: int = Field(default=4, ge=1, le=16)
     samples_per_region: int = Field(default=8, ge=1, le=256)
+    no_go_zones_crs: str | None = None
+    buildings_crs: str | None = None
+    outside_imagery: Literal["no_go", "allowed"] = "no_go"
+    outside_imagery_tolerance_m: float | None = Field(default=None, ge=0, le=1000)
+    obstacles_from_damage: tuple[str, ...] = ()
+    obstacle_buffer_m: float = Field(default=DEFAULT_OBSTACLE_BUFFER_M, ge=0, le=100)
+    building_weight: float = Field(default=DEFAULT_BUILDING_WEIGHT, ge=0, le=1e6)
 
     @field_validator("damage_weights")
     @classmethod
@@ -144,6 +186,12 @@ class Scene:
     damage_polygons, damage_classes
         The damage polygons used (on the imagery, repaired), domain metres, and the class of each
         (``None`` when no damage was given).
+    no_go_zones
+        No-go zones in domain metres, clipped to the domain (drawn, obstacles, outside the imagery).
+    prior
+        ``"damage"``, ``"buildings"`` or ``"uniform"``: what the information map was built from.
+    building_polygons
+        The building footprints used for the ``buildings`` prior or as obstacles (domain metres), or ``None``.
     """
 
     information_map: npt.NDArray[np.float64]
@@ -158,6 +206,9 @@ class Scene:
     options: SceneOptions = field(default_factory=SceneOptions)
     damage_polygons: Any = None
     damage_classes: Any = None
+    no_go_zones: list[NoGoZone] = field(default_factory=list)
+    prior: Prior = "uniform"
+    building_polygons: Any = None
 
     def candidates_for(self, robot_type: str) -> TypeCandidates:
         """The start set of ``robot_type``, building it from the zones if it was not precomputed.
@@ -184,6 +235,7 @@ class Scene:
                 width=self.domain[0],
                 height=self.domain[1],
                 samples_per_region=self.options.samples_per_region,
+                no_go=self.no_go_zones,
             )
             return cands, rep
         return build_candidates(
@@ -195,11 +247,26 @@ class Scene:
             width=self.domain[0],
             height=self.domain[1],
             samples_per_region=self.options.samples_per_region,
+            no_go=self.no_go_zones,
         )
 
+    def closed_fraction(self, team_names: list[str] | None = None) -> npt.NDArray[np.float64]:
+        """Fraction of each planning cell (row 0 south) inside no-go zones closed to every team type.
+
+        ``team_names`` defaults to the types the scene has start sets for.
+        """
+        names = list(team_names) if team_names is not None else list(self.candidates)
+        ny, nx = self.information_map.shape
+        return closed_fraction(self.no_go_zones, names, shape=(ny, nx), width=self.domain[0], height=self.domain[1])
+
     def write_information_map(self, path: str | os.PathLike[str]) -> str:
-        """Write :attr:`information_map` as a float32 GeoTIFF in the working CRS; returns the path."""
-        return str(io.write_information_map(path, self.information_map, self.georef))
+        """Write :attr:`information_map` as a float32 GeoTIFF in the working CRS; returns the path.
+
+        With no-go zones, band 2 (``closed``) is the fraction of each cell closed to every team type
+        (:meth:`closed_fraction`): where no robot will search.
+        """
+        closed = self.closed_fraction() if self.no_go_zones else None
+        return str(io.write_information_map(path, self.information_map, self.georef, closed=closed))
 
 
 def _planning_shape(width_m: float, height_m: float, grid: int, max_px: int) -> tuple[int, int]:
@@ -230,6 +297,8 @@ def build_scene(
     start_zones: Any = None,
     team_names: list[str] | None = None,
     options: SceneOptions | None = None,
+    no_go_zones: Any = None,
+    buildings: Any = None,
 ) -> Scene:
     """Build a planning scene from an orthomosaic, damage annotations and start zones.
 
@@ -238,14 +307,20 @@ def build_scene(
     orthomosaic_path
         Local GeoTIFF (RGB, RGBA, panchromatic or DSM; projected, or geographic -> local UTM).
     damage
-        Parsed damage JSON (CRASAR array, GeoJSON FeatureCollection or xBD labels), or ``None`` for a map
-        that is uniform over the footprint.
+        Parsed damage JSON (CRASAR array, GeoJSON FeatureCollection or xBD labels), or ``None`` (or an
+        empty collection) for a map that is uniform over the footprint, or weighted by ``buildings``.
     start_zones
         Parsed start-zone GeoJSON, or ``None`` (every type may start anywhere on the footprint).
     team_names
         Robot types to build candidate sets for (default: the types the zones name).
     options
         :class:`SceneOptions`.
+    no_go_zones
+        Parsed no-go-zone GeoJSON (:func:`geo.nogo.parse_no_go_zones`), or ``None``.
+    buildings
+        Unlabelled building footprints (GeoJSON polygons, any format :func:`geo.read_damage` reads): the
+        prior when there is no damage (:attr:`SceneOptions.building_weight`), and obstacles when
+        :attr:`SceneOptions.obstacles_from_damage` is set and there is no damage.
 
     Raises
     ------
@@ -254,9 +329,12 @@ def build_scene(
     InvalidGeometryError, CRSError
         Unreadable damage or start zones.
     EmptySceneError
-        No valid footprint, or every damage polygon was dropped, or the map is all zero.
+        No valid footprint, or every damage (building) polygon given was dropped, or the map is all zero.
     NoStartZoneError
         A type has no start zone inside the footprint.
+    StartZoneInNoGoZoneError, StartZonesBlockedError, UnreachableInformationError
+        No-go zones cover a start zone, every start zone of a type, or cut a type off most of the
+        information (:mod:`geo.nogo`).
     """
     opts = options or SceneOptions()
     info = io.inspect_raster(orthomosaic_path, max_pixels=opts.max_pixels, max_bytes=opts.max_bytes)
@@ -306,42 +384,43 @@ def build_scene(
     weights = opts.weights()
     damage_part = np.zeros((ny, nx), dtype=np.float64)
     damage_used: tuple[Any, Any] = (None, None)
+    buildings_used: Any = None
+    prior: Prior = "uniform"
+    if is_empty_collection(damage):
+        damage = None
+    if is_empty_collection(buildings):
+        buildings = None
     if damage is not None:
-        ds = read_damage(
-            damage,
-            target_crs=working,
-            pixel_transform=info.affine,
-            pixel_crs=info.crs,
-            label_property=opts.label_property,
-            label_table=opts.label_table,
-            crs=opts.damage_crs,
-            prefer_pixels=opts.prefer_pixels,
-        )
-        geoms = np.asarray(shapely.transform(ds.geometries, georef.crs_to_domain), dtype=object)
-        shapely.prepare(fp_full)
-        inside = shapely.intersects(fp_full, geoms) if len(geoms) else np.zeros(0, dtype=bool)
-        drep = dict(ds.report)
-        drep["dropped_outside"] = int((~inside).sum())
-        drep["used"] = int(inside.sum())
+        geoms, classes, drep = _polygons_on_imagery(damage, "damage", info, georef, fp_full, opts, opts.damage_crs)
         report["damage"] = drep
         report["polygons_read"] = int(drep["read"])
         report["polygons_repaired"] = int(drep["repaired"])
         report["polygons_dropped"] = int(sum(int(v) for k, v in drep.items() if k.startswith("dropped_")))
         report["polygons_used"] = int(drep["used"])
-        if not inside.any():
-            raise EmptySceneError(
-                f"none of the {drep['read']} damage polygons lies on the orthomosaic's imagery (all dropped: "
-                f"{drep['dropped_outside']} outside, {drep['dropped_invalid']} invalid); check that the "
-                "annotations belong to this orthomosaic and their CRS"
-            )
-        geoms, classes = geoms[inside], ds.classes[inside]
         damage_used = (geoms, classes)
+        prior = "damage"
         for cls in DAMAGE_CLASSES:
             sel = classes == cls
             if not sel.any() or weights[cls] == 0:
                 continue
             frac = rasterize_damage(geoms[sel], transform=grid_tf, out_shape=(ny, nx))
             damage_part += weights[cls] * np.minimum(frac, 1.0)
+    else:
+        report["damage"] = None
+    if buildings is not None:
+        bgeoms, _bcls, brep = _polygons_on_imagery(
+            buildings, "building", info, georef, fp_full, opts, opts.buildings_crs, labels=False
+        )
+        report["buildings"] = brep
+        buildings_used = bgeoms
+        if damage is None:
+            prior = "buildings"
+            if opts.building_weight > 0:
+                frac = rasterize_damage(bgeoms, transform=grid_tf, out_shape=(ny, nx))
+                damage_part += opts.building_weight * np.minimum(frac, 1.0)
+    else:
+        report["buildings"] = None
+    if prior != "uniform":
         damage_part = np.flipud(damage_part)
         if opts.smoothing_m > 0:
             from scipy.ndimage import gaussian_filter
@@ -349,8 +428,7 @@ def build_scene(
             damage_part = gaussian_filter(
                 damage_part, sigma=(opts.smoothing_m / dy, opts.smoothing_m / dx), mode="constant"
             )
-    else:
-        report["damage"] = None
+    report["prior"] = prior
     value = (opts.background_weight + damage_part) * fp_frac
     total = float(value.sum())
     if not (total > 0 and math.isfinite(total)):
@@ -364,6 +442,9 @@ def build_scene(
     if start_zones is not None:
         zones = parse_start_zones(start_zones, crs=opts.start_zones_crs)
     names = list(team_names) if team_names is not None else (zone_types(zones) if zones else [])
+    no_go, nogo_report = _no_go_zones(
+        no_go_zones, opts, georef, fp_full, damage_used, buildings_used, (width_m, height_m)
+    )
     scene = Scene(
         information_map=info_map,
         footprint=fp_frac,
@@ -377,12 +458,130 @@ def build_scene(
         options=opts,
         damage_polygons=damage_used[0],
         damage_classes=damage_used[1],
+        no_go_zones=no_go,
+        prior=prior,
+        building_polygons=buildings_used,
     )
     cands, zrep = scene._build_candidates(names)
     scene.candidates = cands
     report["start_zones"] = zrep if zones is not None else None
+    if no_go:
+        starts = {n: _start_geometry(tc) for n, tc in cands.items()}
+        nogo_report["reachable_fraction"] = check_reachable(
+            info_map, no_go, starts, width=width_m, height=height_m
+        )
+        closed = scene.closed_fraction(names) if names else np.zeros_like(info_map)
+        nogo_report["closed_information_fraction"] = float((info_map * closed).sum())
+        nogo_report["blocked_start_zones"] = (zrep or {}).get("blocked_by_no_go_zones", [])
+    report["no_go"] = nogo_report
     report["message"] = summary_message(report)
     return scene
+
+
+def is_empty_collection(obj: Any) -> bool:
+    """Whether ``obj`` is an empty polygon input: ``[]``, or a FeatureCollection with no features."""
+    if isinstance(obj, list):
+        return not obj
+    return isinstance(obj, dict) and obj.get("type") == "FeatureCollection" and not obj.get("features")
+
+
+def _polygons_on_imagery(
+    obj: Any,
+    what: str,
+    info: RasterInfo,
+    georef: Georeference,
+    fp_full: Any,
+    opts: SceneOptions,
+    crs: str | None,
+    *,
+    labels: bool = True,
+) -> tuple[Any, Any, dict[str, Any]]:
+    """Read polygons, move them to domain metres and keep those on the imagery (an error if none is)."""
+    ds = read_damage(
+        obj,
+        target_crs=georef.crs,
+        pixel_transform=info.affine,
+        pixel_crs=info.crs,
+        label_property=opts.label_property if labels else None,
+        label_table=opts.label_table if labels else None,
+        crs=crs,
+        prefer_pixels=opts.prefer_pixels,
+    )
+    geoms = np.asarray(shapely.transform(ds.geometries, georef.crs_to_domain), dtype=object)
+    shapely.prepare(fp_full)
+    inside = shapely.intersects(fp_full, geoms) if len(geoms) else np.zeros(0, dtype=bool)
+    rep = dict(ds.report)
+    rep["dropped_outside"] = int((~inside).sum())
+    rep["used"] = int(inside.sum())
+    if not inside.any():
+        raise EmptySceneError(
+            f"none of the {rep['read']} {what} polygons lies on the orthomosaic's imagery (all dropped: "
+            f"{rep['dropped_outside']} outside, {rep['dropped_invalid']} invalid); check that the "
+            f"{'annotations' if labels else 'footprints'} belong to this orthomosaic and their CRS"
+        )
+    return geoms[inside], ds.classes[inside], rep
+
+
+def _no_go_zones(
+    obj: Any,
+    opts: SceneOptions,
+    georef: Georeference,
+    fp_full: Any,
+    damage_used: tuple[Any, Any],
+    buildings_used: Any,
+    domain: tuple[float, float],
+) -> tuple[list[NoGoZone], dict[str, Any]]:
+    """Every no-go zone of the scene in domain metres, and their report entry."""
+    width, height = domain
+    zones: list[NoGoZone] = []
+    outside: list[str] = []
+    if obj is not None:
+        parsed = parse_no_go_zones(obj, crs=opts.no_go_zones_crs)
+        zones, outside = zones_to_domain(
+            parsed, to_domain=georef.crs_to_domain, working_crs=georef.crs, width=width, height=height
+        )
+    if opts.obstacles_from_damage:
+        polys, classes = damage_used
+        if polys is None:
+            polys, classes = buildings_used, None
+        if polys is not None:
+            obst = obstacle_zone(
+                polys,
+                classes,
+                opts.obstacles_from_damage,
+                buffer_m=opts.obstacle_buffer_m,
+                clip=shapely.box(0.0, 0.0, width, height),
+            )
+            if obst is not None:
+                zones.append(obst)
+    if opts.outside_imagery == "no_go":
+        dx, dy = georef.cell_size_m
+        tol = opts.outside_imagery_tolerance_m
+        tol = max(1.0, 0.5 * max(dx, dy)) if tol is None else tol
+        off = outside_imagery_zone(fp_full, width=width, height=height, tolerance_m=tol)
+        if off is not None:
+            zones.append(off)
+    report: dict[str, Any] = {
+        "zones": [
+            {
+                "name": z.name,
+                "robot_types": list(z.robot_types) if z.robot_types is not None else None,
+                "source": z.source,
+                "area_m2": float(z.geometry.area),
+                "vertices": int(shapely.get_num_coordinates(z.geometry)),
+            }
+            for z in zones
+        ],
+        "outside_domain": outside,
+        "outside_imagery": opts.outside_imagery,
+    }
+    return zones, report
+
+
+def _start_geometry(tc: TypeCandidates) -> Any:
+    geoms: list[Any] = [shapely.Polygon(r) for r in tc.regions if len(r) >= 3]
+    geoms += [shapely.Point(p) for p in tc.points]
+    return shapely.union_all(geoms) if geoms else shapely.Polygon()
 
 
 def _footprint(
@@ -453,8 +652,19 @@ def summary_message(report: dict[str, Any]) -> str:
         )
         if d.get("unknown_labels"):
             parts.append(f"unknown labels counted as unclassified: {sorted(d['unknown_labels'])[:5]}")
+    elif report.get("prior") == "buildings":
+        b = report.get("buildings") or {}
+        parts.append(f"no damage annotations: information weighted by {b.get('used', 0)} building footprints")
     else:
         parts.append("no damage annotations: uniform information over the footprint")
+    ng = report.get("no_go") or {}
+    if ng.get("zones"):
+        names = [z["name"] for z in ng["zones"]]
+        closed = ng.get("closed_information_fraction")
+        extra = f", {closed:.1%} of the information closed to every type" if closed else ""
+        parts.append(f"no-go zones: {names[:5]}{' ...' if len(names) > 5 else ''}{extra}")
+    if ng.get("outside_domain"):
+        parts.append(f"no-go zones outside the mosaic, ignored: {ng['outside_domain'][:5]}")
     z = report.get("start_zones")
     if z and z.get("zones_outside_footprint"):
         parts.append(f"start zones outside the imagery, ignored: {z['zones_outside_footprint'][:5]}")

@@ -26,6 +26,7 @@ from shapely.geometry.polygon import orient
 from geo.damage import geojson_crs, repair_polygons, safe_shape
 from geo.errors import CRSError, InvalidGeometryError, NoStartZoneError
 from geo.georef import transform_xy
+from geo.nogo import NoGoZone, start_areas
 
 
 @dataclass(frozen=True)
@@ -218,6 +219,7 @@ def build_candidates(
     width: float,
     height: float,
     samples_per_region: int = 8,
+    no_go: Sequence[NoGoZone] = (),
 ) -> tuple[dict[str, TypeCandidates], dict[str, Any]]:
     """Clip start zones to the footprint and group them per robot type, in domain metres.
 
@@ -237,6 +239,9 @@ def build_candidates(
         Domain extent in metres (vertices are clipped to it against rounding).
     samples_per_region
         Points sampled inside each region (:attr:`TypeCandidates.samples`).
+    no_go
+        No-go zones in domain metres: each type's start sets keep
+        :data:`geo.nogo.START_CLEARANCE_M` from the zones closed to it (:func:`geo.nogo.start_areas`).
 
     Returns
     -------
@@ -247,8 +252,10 @@ def build_candidates(
     ------
     NoStartZoneError
         A type has no zone (or none inside the footprint); the message names the type.
+    StartZoneInNoGoZoneError, StartZonesBlockedError
+        No-go zones cover a start zone for every type it allows, or every start zone of a type.
     """
-    clipped: list[tuple[StartZone, list[Any], list[list[float]]]] = []
+    clipped: list[tuple[StartZone, Any]] = []
     outside: list[str] = []
     for z in zones:
 
@@ -256,27 +263,36 @@ def build_candidates(
             return to_domain(transform_xy(src, working_crs, xy))
 
         g = shapely.transform(z.geometry, fn)
-        polys: list[Any] = []
-        pts: list[list[float]] = []
+        inter: Any = shapely.Polygon()
         if g.geom_type in ("Point", "MultiPoint"):
-            for p in shapely.get_parts(g):
-                if footprint.covers(p):
-                    pts.append([float(np.clip(p.x, 0, width)), float(np.clip(p.y, 0, height))])
+            pts = [p for p in shapely.get_parts(g) if footprint.covers(p)]
+            if pts:
+                inter = shapely.MultiPoint(pts)
         else:
             fixed, _rep, keep = repair_polygons(np.asarray([g, None], dtype=object)[:-1])
             if keep[0]:
                 inter = fixed[0].intersection(footprint)
-                polys = simple_parts(inter)
-        if not polys and not pts:
+                if not simple_parts(inter):
+                    inter = shapely.Polygon()
+        if inter.is_empty:
             outside.append(z.name)
-        clipped.append((z, polys, pts))
+        clipped.append((z, inter))
+    team = list(team_names)
+    areas, blocked = start_areas([(z.name, z.robot_types, g) for z, g in clipped], no_go, team)
     cands: dict[str, TypeCandidates] = {}
     for name in team_names:
         tc = TypeCandidates(name=name)
         samples: list[npt.NDArray[np.float64]] = []
-        for z, polys, pts in clipped:
+        for k, (z, _g) in enumerate(clipped):
             if not z.allows(name):
                 continue
+            left = areas.get((k, name), shapely.Polygon())
+            polys = [] if left.geom_type in ("Point", "MultiPoint") else simple_parts(left)
+            pts = [
+                [float(np.clip(p.x, 0, width)), float(np.clip(p.y, 0, height))]
+                for p in shapely.get_parts(left)
+                if p.geom_type == "Point"
+            ]
             for p in polys:
                 ring = _ring(p, width, height)
                 rp = shapely.Polygon(ring) if len(ring) >= 3 else shapely.Polygon()
@@ -311,6 +327,7 @@ def build_candidates(
         "zones": len(zones),
         "zones_outside_footprint": outside,
         "zone_types_not_in_team": unknown_types,
+        "blocked_by_no_go_zones": blocked,
     }
     return cands, report
 

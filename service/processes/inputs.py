@@ -3,7 +3,8 @@
 Team entries are the planning-problem file's ``AgentType`` entries without the start sets (those come
 from the start zones), in metres, seconds, m/s and 1/m. Start zones are a GeoJSON FeatureCollection of
 Polygons or MultiPolygons (lon/lat) whose property ``robot_types`` lists the team entries allowed to start
-there (absent: all).
+there (absent: all). No-go zones are a GeoJSON FeatureCollection of Polygons or MultiPolygons (holes
+allowed) whose ``robot_types`` lists the team entries that must stay out (absent: all).
 """
 
 from __future__ import annotations
@@ -92,10 +93,19 @@ class TeamEntry(_Model):
     motion: Motion
     sensor: Sensor = Field(default_factory=Sensor)
     vehicle: Vehicle | None = Field(default=None, description="mission settings for the exports")
+    return_to_start: bool = Field(
+        default=False, description="the last sample ends within one step of the robot's start (return to base)"
+    )
+    endurance_s: float | None = Field(
+        default=None, gt=0, le=1e7, description="seconds this type can move (battery); its samples stop after it"
+    )
 
     def to_problem_dict(self) -> dict[str, Any]:
-        """Return the entry as in the planning-problem file (``None`` members and ``vehicle`` left out)."""
-        return self.model_dump(exclude_none=True, exclude={"vehicle"})
+        """Return the entry as in the planning-problem file (``None`` / default members and ``vehicle`` left out)."""
+        out = self.model_dump(exclude_none=True, exclude={"vehicle"})
+        if not self.return_to_start:
+            out.pop("return_to_start")
+        return out
 
 
 class ZoneGeometry(_Model):

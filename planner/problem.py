@@ -205,6 +205,13 @@ def build_problem(spec: ProblemSpec) -> Problem:
         If the map has no mass or a start region is degenerate.
     """
     w, h = spec.domain.width, spec.domain.height
+    pending = [f"no_go_zones ({len(spec.no_go_zones)})"] if spec.no_go_zones else []
+    pending += [f"team '{t.name}'.return_to_start" for t in spec.team if t.return_to_start]
+    pending += [f"team '{t.name}'.endurance_s" for t in spec.team if t.endurance_s is not None]
+    if pending:
+        raise InvalidProblemError(
+            "this planner build validates but does not yet honour " + ", ".join(pending) + "; remove them to plan"
+        )
     radii = [sensor_radius(spec, t.sensor) for t in spec.team]
     k = spec.n_coefficients
     if not isinstance(k, int):

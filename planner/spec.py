@@ -147,7 +147,13 @@ class AgentType(_Model):
 
     ``start_candidates`` are points, ``start_regions`` are simple polygons (a list of ``[x, y]``
     vertices, no holes; a robot may start anywhere inside). Both empty means the type may start anywhere
-    in the domain.
+    in the domain. Starts inside a no-go zone closed to the type are never used.
+
+    ``return_to_start``: the type's last active sample lies within one step (``max_speed * dt``) of its
+    first. ``endurance_s``: the type is active for that long (a battery); its samples at times after
+    ``endurance_s`` are held at its last active position (the robot has landed or stopped), see no target,
+    and count for neither the ergodic metric nor detection. A trajectory therefore always has
+    ``horizon_steps`` samples; ``active_steps`` in the result says how many of them are active.
     """
 
     name: str = Field(min_length=1, max_length=64)
@@ -156,6 +162,53 @@ class AgentType(_Model):
     sensor: Sensor = Field(default_factory=lambda: PointSensor(model="point"))
     start_candidates: list[Point2] = Field(default_factory=list)
     start_regions: list[Annotated[list[Point2], Field(min_length=3)]] = Field(default_factory=list)
+    return_to_start: bool = Field(
+        default=False, description="the last active sample lies within one step (max_speed * dt) of the start"
+    )
+    endurance_s: float | None = Field(
+        default=None,
+        gt=0,
+        description="seconds the type is active (battery); later samples are held at the last active position "
+        "and detect nothing (default: the whole horizon)",
+    )
+
+    def active_steps(self, horizon_steps: int, dt: float) -> int:
+        """Samples of this type at times ``t * dt <= endurance_s`` (the start included), at most the horizon."""
+        if self.endurance_s is None:
+            return horizon_steps
+        return max(1, min(horizon_steps, math.floor(self.endurance_s / dt + 1e-9) + 1))
+
+
+class NoGoZone(_Model):
+    """A polygon (with holes) no sample of the listed robot types may lie in and no step may cross.
+
+    ``polygon`` is the exterior ring, ``holes`` the interior rings (a hole is allowed ground), all
+    ``[x, y]`` vertices in domain units, simple rings, either orientation, closing vertex optional.
+    ``robot_types`` names team entries; ``None`` closes the zone to every type. The zone is the open
+    interior: a sample on the boundary is outside. Information inside a zone closed to every type is
+    dropped from the map the optimiser uses (``PlanResult.no_go["dropped_mass"]`` says how much).
+    """
+
+    name: str = Field(min_length=1, max_length=128)
+    robot_types: list[str] | None = Field(
+        default=None, description="team entry names the zone is closed to; null: every type"
+    )
+    polygon: list[Point2] = Field(min_length=3, description="exterior ring, [x, y] domain units")
+    holes: list[Annotated[list[Point2], Field(min_length=3)]] = Field(
+        default_factory=list, description="interior rings (allowed ground inside the zone)"
+    )
+
+    @model_validator(mode="after")
+    def _rings(self) -> NoGoZone:
+        from planner.zones import ring_problem
+
+        for label, ring in [("polygon", self.polygon), *((f"holes[{i}]", r) for i, r in enumerate(self.holes))]:
+            if any(not (math.isfinite(x) and math.isfinite(y)) for x, y in ring):
+                raise ValueError(f"no-go zone '{self.name}': {label} has a non-finite vertex")
+            why = ring_problem(ring)
+            if why:
+                raise ValueError(f"no-go zone '{self.name}': {label} {why}")
+        return self
 
 
 class SolverOptions(_Model):
@@ -244,6 +297,10 @@ class ProblemSpec(_Model):
     starts: list[Point2] | None = Field(
         default=None, description="one start per robot, in team order; required by method 'fixed'"
     )
+    no_go_zones: list[NoGoZone] = Field(
+        default_factory=list,
+        description="polygons the listed robot types never enter (no sample inside, no step across)",
+    )
     seed: int = 0
     options: SolverOptions = Field(default_factory=SolverOptions)
 
@@ -279,6 +336,22 @@ class ProblemSpec(_Model):
                 for x, y in ring:
                     if not (0 <= x <= w and 0 <= y <= h):
                         raise ValueError(f"team[{ti}].start_regions[{ri}] has vertex [{x}, {y}] outside the domain")
+        names = {t.name for t in self.team}
+        seen: set[str] = set()
+        for zi, z in enumerate(self.no_go_zones):
+            if z.name in seen:
+                raise ValueError(f"no_go_zones[{zi}]: the name '{z.name}' is used twice; zone names must be unique")
+            seen.add(z.name)
+            unknown = sorted(set(z.robot_types or []) - names)
+            if unknown:
+                raise ValueError(
+                    f"no_go_zones[{zi}] ('{z.name}').robot_types names {unknown}, which are not team entries "
+                    f"(known: {sorted(names)})"
+                )
+            if z.robot_types is not None and not z.robot_types:
+                raise ValueError(
+                    f"no_go_zones[{zi}] ('{z.name}').robot_types is empty: list the types it closes, or null for all"
+                )
         if self.method == "fixed":
             if self.starts is None:
                 raise ValueError("method 'fixed' needs 'starts': one [x, y] per robot in team order")

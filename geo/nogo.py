@@ -57,6 +57,9 @@ MIN_REACHABLE_FRACTION = 0.5
 MAX_ZONES = 1000
 """Features accepted in one no-go collection."""
 
+MAX_NAME_LENGTH = 100
+"""Characters in a zone name (the planner takes 128, and a multi-part zone adds ``" (part k)"``)."""
+
 
 @dataclass(frozen=True)
 class NoGoZone:
@@ -154,6 +157,14 @@ def parse_no_go_zones(obj: Any, *, crs: str | None = None) -> list[NoGoZone]:
                 "(leave it out to close the zone to every type)"
             )
         zname = str(name) if name not in (None, "") else f"no-go-{i}"
+        if len(zname) > MAX_NAME_LENGTH:
+            raise InvalidGeometryError(f"{label}: 'name' is longer than {MAX_NAME_LENGTH} characters")
+        twin = next((z for z in zones if z.name == zname), None)
+        if twin is not None:
+            raise InvalidGeometryError(
+                f"{label}: the name {zname!r} is also used by feature {twin.index}; no-go zone names must be "
+                "unique (errors and reports name them)"
+            )
         zones.append(NoGoZone(zname, rt, fixed[0], src, "input", i))
     import pyproj
 
@@ -439,15 +450,24 @@ def _ring_xy(ring: Any, width: float, height: float, decimals: int = 6) -> list[
     return [[float(a), float(b)] for a, b in xy[keep]]
 
 
-def spec_entries(zones: Sequence[NoGoZone], *, width: float, height: float) -> list[dict[str, Any]]:
+def spec_entries(
+    zones: Sequence[NoGoZone], *, width: float, height: float, team_names: Sequence[str] | None = None
+) -> list[dict[str, Any]]:
     """The problem file's ``no_go_zones``: one entry per polygon part, domain metres.
 
     Each entry is ``{"name", "robot_types" (list or None), "polygon": [[x, y], ...], "holes": [[[x, y], ...]]}``
     with the exterior counter-clockwise and holes clockwise, rings not closed. A zone of several parts gives
-    entries named ``"<name> (part k)"``.
+    entries named ``"<name> (part k)"``; a name used twice gets ``" #n"``. With ``team_names``, a zone's
+    ``robot_types`` keep only the team's types, and a zone closed to none of them is left out.
     """
     out: list[dict[str, Any]] = []
+    used: set[str] = set()
     for z in zones:
+        types = z.robot_types
+        if types is not None and team_names is not None:
+            types = tuple(t for t in types if t in team_names)
+            if not types:
+                continue
         parts = [p for p in shapely.get_parts(z.geometry) if p.geom_type == "Polygon" and p.area > 0]
         for k, p in enumerate(parts):
             p = orient(p, 1.0)
@@ -455,10 +475,15 @@ def spec_entries(zones: Sequence[NoGoZone], *, width: float, height: float) -> l
             if len(ext) < 3:
                 continue
             holes = [h for h in (_ring_xy(r, width, height) for r in p.interiors) if len(h) >= 3]
+            name = z.name if len(parts) == 1 else f"{z.name} (part {k + 1})"
+            n = 2
+            while name in used:
+                name, n = f"{z.name} #{n}", n + 1
+            used.add(name)
             out.append(
                 {
-                    "name": z.name if len(parts) == 1 else f"{z.name} (part {k + 1})",
-                    "robot_types": list(z.robot_types) if z.robot_types is not None else None,
+                    "name": name,
+                    "robot_types": list(types) if types is not None else None,
                     "polygon": ext,
                     "holes": holes,
                 }

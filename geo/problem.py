@@ -106,12 +106,13 @@ def scene_to_problem(
         "method": method,
         "seed": seed,
     }
-    from planner.spec import ProblemSpec
-
-    if scene.no_go_zones and "no_go_zones" in ProblemSpec.model_fields:  # TEMP until the planner's spec lands
-        doc["no_go_zones"] = spec_entries(scene.no_go_zones, width=scene.domain[0], height=scene.domain[1])
+    if scene.no_go_zones:
+        names = [str(e["name"]) for e in entries]
+        doc["no_go_zones"] = spec_entries(scene.no_go_zones, width=scene.domain[0], height=scene.domain[1], team_names=names)
     if starts is not None:
         doc["starts"] = [[float(x), float(y)] for x, y in starts]
     if options is not None:
         doc["options"] = dict(options)
+    from planner.spec import ProblemSpec
+
     return ProblemSpec.model_validate(doc)

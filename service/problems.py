@@ -50,6 +50,22 @@ ERROR_TABLE: Mapping[type[BaseException], tuple[int, str, str]] = {
     geo_errors.CRSError: (422, _URN + "crs", "Coordinate reference system problem"),
     geo_errors.EmptySceneError: (422, _URN + "empty-scene", "Nothing to search"),
     geo_errors.NoStartZoneError: (422, _URN + "no-start-zone", "No start zone for a robot type"),
+    geo_errors.StartZoneInNoGoZoneError: (
+        422,
+        _URN + "start-zone-in-no-go-zone",
+        "A start zone lies inside a no-go zone",
+    ),
+    geo_errors.StartZonesBlockedError: (
+        422,
+        _URN + "start-zones-blocked",
+        "No-go zones cover every start zone of a robot type",
+    ),
+    geo_errors.UnreachableInformationError: (
+        422,
+        _URN + "site-cut-by-no-go-zones",
+        "No-go zones cut a robot type off most of the site",
+    ),
+    geo_errors.NoGoZoneError: (422, _URN + "no-go-zone", "No-go zones make the plan impossible"),
     geo_errors.GeoError: (422, _URN + "geo", "Geospatial input problem"),
     # planner
     planner_errors.InvalidProblemError: (422, _URN + "invalid-problem", "The problem cannot be planned"),

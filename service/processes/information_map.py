@@ -4,9 +4,15 @@ from __future__ import annotations
 
 from typing import Any
 
-from service.processes.base import Process, ProcessContext, to_jsonable
+from service.processes.base import Process, ProcessContext, RasterLookup, to_jsonable
 from service.processes.inputs import InformationMapInputs
 from service.processes.scene import GEOTIFF, INFORMATION_MAP_FILE, build_job_scene, check_scene_inputs, report_message
+from service.settings import Settings
+
+
+def check(inputs: InformationMapInputs, rasters: RasterLookup, settings: Settings) -> None:
+    """The scene checks (:func:`check_scene_inputs`) for the types the scene is built for."""
+    check_scene_inputs(inputs, rasters, settings, inputs.names())
 
 
 def work(ctx: ProcessContext, inputs: InformationMapInputs) -> dict[str, Any]:
@@ -20,6 +26,8 @@ def work(ctx: ProcessContext, inputs: InformationMapInputs) -> dict[str, Any]:
         "domain": {"width_m": float(width), "height_m": float(height)},
         "georeference": to_jsonable(scene.georef),
         "candidates": to_jsonable(geo.candidates_feature_collection(scene)),
+        "no_go_zones": to_jsonable(geo.no_go_feature_collection(scene)),
+        "prior": scene.prior,
         "report": to_jsonable(scene.report),
         "artifacts": {"information_map": INFORMATION_MAP_FILE},
         "_message": report_message(scene),
@@ -42,8 +50,13 @@ INFORMATION_MAP: Process[InformationMapInputs] = Process(
             "description": "per robot type, in domain metres",
             "schema": {"type": "object"},
         },
+        "no_go_zones": {
+            "title": "No-go zones",
+            "description": "drawn, obstacle and outside-the-imagery zones (name, robot_types, source), lon/lat",
+            "schema": {"type": "object"},
+        },
         "report": {"title": "Report", "description": "polygons read, repaired, dropped", "schema": {"type": "object"}},
     },
     work=work,
-    check=check_scene_inputs,
+    check=check,
 )

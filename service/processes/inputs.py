@@ -157,6 +157,52 @@ class StartZones(BaseModel):
         return self
 
 
+class NoGoGeometry(_Model):
+    """A no-go zone's geometry: Polygon or MultiPolygon (holes allowed), lon/lat unless ``crs`` says otherwise."""
+
+    type: Literal["Polygon", "MultiPolygon"]
+    coordinates: list[Any] = Field(min_length=1, max_length=10_000, description="GeoJSON coordinates of that type")
+
+
+class NoGoProperties(BaseModel):
+    """Properties of a no-go zone; other members are kept."""
+
+    model_config = ConfigDict(extra="allow")
+
+    name: str | None = Field(default=None, min_length=1, max_length=100, description="unique; named in errors")
+    robot_types: list[Annotated[str, StringConstraints(min_length=1, max_length=64)]] | None = Field(
+        default=None, min_length=1, max_length=32, description="team entry names that must stay out; absent = all"
+    )
+
+
+class NoGoZoneFeature(_Model):
+    """One no-go zone (a GeoJSON Feature)."""
+
+    model_config = ConfigDict(extra="allow")
+
+    type: Literal["Feature"]
+    geometry: NoGoGeometry
+    properties: NoGoProperties = Field(default_factory=NoGoProperties)
+
+
+class NoGoZones(BaseModel):
+    """The no-go zones: a GeoJSON FeatureCollection (may be empty)."""
+
+    model_config = ConfigDict(extra="allow")
+
+    type: Literal["FeatureCollection"]
+    features: list[NoGoZoneFeature] = Field(max_length=1000)
+    crs: dict[str, Any] | None = Field(default=None, description="legacy GeoJSON crs member (honoured)")
+
+    @model_validator(mode="after")
+    def _coordinates(self) -> NoGoZones:
+        geographic = self.crs is None
+        for i, f in enumerate(self.features):
+            depth = {"Polygon": 3, "MultiPolygon": 4}[f.geometry.type]
+            _check_positions(f.geometry.coordinates, depth, f"features.{i}.geometry.coordinates", geographic)
+        return self
+
+
 def _check_positions(value: Any, depth: int, where: str, geographic: bool) -> None:
     if depth == 1:
         if not isinstance(value, list) or not 2 <= len(value) <= 3:
@@ -207,6 +253,25 @@ class PlanOptions(_Model):
     region_samples: int | None = Field(default=None, ge=1, le=256)
     heterogeneous: Literal["auto", "spectral", "joint"] | None = None
     coverage_radius_m: float | None = Field(default=None, gt=0, le=100_000)
+    outside_imagery: Literal["no_go", "allowed"] | None = Field(
+        default=None,
+        description="'no_go' (default): the area outside the imagery's valid footprint is a no-go zone for every "
+        "type, named 'outside the imagery'; 'allowed': robots may cross it",
+    )
+    outside_imagery_tolerance_m: float | None = Field(
+        default=None, ge=0, le=1000, description="simplification of that zone, metres (default half a cell, >= 1)"
+    )
+    obstacles_from_damage: list[Annotated[str, StringConstraints(min_length=1, max_length=64)]] | None = Field(
+        default=None,
+        max_length=32,
+        description="team entry names for which the damage (or buildings) footprints are no-go zones, e.g. ['ugv']",
+    )
+    obstacle_buffer_m: float | None = Field(
+        default=None, ge=0, le=100, description="metres the obstacle footprints grow by (default 1)"
+    )
+    building_weight: float | None = Field(
+        default=None, ge=0, le=1e6, description="weight of a building footprint in the buildings prior (default 0.3)"
+    )
     baseline: bool = Field(default=True, description="also plan with single_random for comparison")
 
     def solver_options(self) -> dict[str, Any]:
@@ -231,16 +296,34 @@ class SceneInputsBase(_Model):
 
     orthomosaic: RasterReference
     damage: Any = Field(
-        description="damage polygons inline: CRASAR list, GeoJSON FeatureCollection or xBD",
+        default=None,
+        description="damage polygons inline: CRASAR list, GeoJSON FeatureCollection or xBD; absent or empty: the "
+        "map is uniform over the imagery (or weighted by 'buildings')",
         json_schema_extra={"anyOf": [{"type": "array", "items": {"type": "object"}}, {"type": "object"}]},
+    )
+    buildings: Any = Field(
+        default=None,
+        description="building footprints without labels (GeoJSON polygons): the information prior when there is "
+        "no damage, and obstacles with options.obstacles_from_damage",
+        json_schema_extra={"type": "object"},
+    )
+    no_go_zones: NoGoZones | None = Field(
+        default=None, description="polygons the listed robot types never enter (properties name, robot_types)"
     )
     options: PlanOptions = Field(default_factory=PlanOptions)
 
     @field_validator("damage")
     @classmethod
     def _damage_json(cls, value: Any) -> Any:
-        if not isinstance(value, list | dict):
+        if value is not None and not isinstance(value, list | dict):
             raise ValueError("damage must be inline JSON: a CRASAR array, a GeoJSON object or an xBD document")
+        return value
+
+    @field_validator("buildings")
+    @classmethod
+    def _buildings_json(cls, value: Any) -> Any:
+        if value is not None and not isinstance(value, dict):
+            raise ValueError("buildings must be inline GeoJSON: a FeatureCollection of polygons")
         return value
 
 
@@ -281,6 +364,16 @@ class PlanSearchInputs(SceneInputsBase):
                         f"start_zones.features.{i}.properties.robot_types names {n!r}, which is not in the "
                         f"team ({names})"
                     )
+        for i, g in enumerate(self.no_go_zones.features if self.no_go_zones else []):
+            for n in g.properties.robot_types or []:
+                if n not in names:
+                    raise ValueError(
+                        f"no_go_zones.features.{i}.properties.robot_types names {n!r}, which is not in the "
+                        f"team ({names})"
+                    )
+        for n in self.options.obstacles_from_damage or []:
+            if n not in names:
+                raise ValueError(f"options.obstacles_from_damage names {n!r}, which is not in the team ({names})")
         for t in self.team:
             if not any(
                 f.properties.robot_types is None or t.name in f.properties.robot_types

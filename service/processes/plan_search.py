@@ -29,6 +29,10 @@ _METRICS_SCHEMA = {
             "description": "ergodic_metric x width x height (m^2): the same plan's metric on the unit square",
         },
         "coverage": {"type": "object", "description": "planner.evaluate_plan: coverage over time"},
+        "prior": {
+            "enum": ["damage", "buildings", "uniform"],
+            "description": "what the information map was built from: damage classes, unlabelled buildings, uniform",
+        },
     },
 }
 
@@ -42,7 +46,7 @@ def check(inputs: PlanSearchInputs, rasters: RasterLookup, settings: Settings) -
             AgentType.model_validate(entry.to_problem_dict())
         except ValidationError as exc:
             raise invalid_input(exc, f"inputs.team.{i}") from exc
-    check_scene_inputs(inputs, rasters, settings)
+    check_scene_inputs(inputs, rasters, settings, [t.name for t in inputs.team])
 
 
 def work(ctx: ProcessContext, inputs: PlanSearchInputs) -> dict[str, Any]:
@@ -95,7 +99,9 @@ def work(ctx: ProcessContext, inputs: PlanSearchInputs) -> dict[str, Any]:
     results: dict[str, Any] = {
         "trajectories": to_jsonable(out["trajectories"]),
         "starts": to_jsonable(out["starts"]),
+        "no_go_zones": to_jsonable(geo.no_go_feature_collection(scene)),
         "metrics": {
+            "prior": scene.prior,
             "ergodic_metric": float(result.ergodic_metric),
             "ergodic_metric_single_random": metric_random,
             "ergodic_metric_normalized": float(result.ergodic_metric_normalized),
@@ -130,8 +136,9 @@ def work(ctx: ProcessContext, inputs: PlanSearchInputs) -> dict[str, Any]:
 PLAN_SEARCH: Process[PlanSearchInputs] = Process(
     id="plan-search",
     title="Plan an ergodic search",
-    description="Build the information map from an orthomosaic and damage polygons, choose start locations "
-    "inside the allowed zones and plan ergodic trajectories for a heterogeneous robot team.",
+    description="Build the information map from an orthomosaic and damage polygons (or buildings, or uniform), "
+    "choose start locations inside the allowed zones and plan ergodic trajectories for a heterogeneous robot team "
+    "that keep out of the no-go zones.",
     inputs_model=PlanSearchInputs,
     outputs={
         "trajectories": {
@@ -143,6 +150,12 @@ PLAN_SEARCH: Process[PlanSearchInputs] = Process(
             "title": "Start locations",
             "description": "one Point per robot (same properties)",
             "schema": feature_collection_schema("Point"),
+        },
+        "no_go_zones": {
+            "title": "No-go zones",
+            "description": "one Polygon / MultiPolygon per zone (name, robot_types, source: input, obstacles, "
+            "outside_imagery)",
+            "schema": feature_collection_schema("Polygon"),
         },
         "metrics": {
             "title": "Metrics",

@@ -74,7 +74,10 @@ def test_geojson_is_rfc7946_with_every_layer(real_plan: tuple[PlanLayers, dict[s
     by_layer: dict[str, list[Any]] = {}
     for f in doc["features"]:
         by_layer.setdefault(f["properties"]["layer"], []).append(f)
-    assert {k: len(v) for k, v in by_layer.items()} == {"start_zones": 5, "trajectories": 3, "starts": 3}
+    counts = {k: len(v) for k, v in by_layer.items()}
+    assert counts == {"start_zones": 5, "no_go_zones": 1, "trajectories": 3, "starts": 3}
+    (outside,) = by_layer["no_go_zones"]  # the default zone: the white collar around the octagon
+    assert outside["properties"]["name"] == geo.OUTSIDE_IMAGERY and outside["properties"]["source"] == "outside_imagery"
     for f in by_layer["trajectories"]:
         coords = f["geometry"]["coordinates"]
         assert len(coords) == len(f["properties"]["t_s"]) == 81
@@ -87,7 +90,7 @@ def test_geojson_is_rfc7946_with_every_layer(real_plan: tuple[PlanLayers, dict[s
             ring = f["geometry"]["coordinates"][0]
             assert shapely.LinearRing(ring).is_ccw  # RFC 7946 right-hand rule
     # the same collections one by one
-    assert [len(layers.collection(n)["features"]) for n in ("trajectories", "starts", "no_go_zones")] == [3, 3, 0]
+    assert [len(layers.collection(n)["features"]) for n in ("trajectories", "starts", "no_go_zones")] == [3, 3, 1]
 
 
 def _ground_track_m(coords: list[list[float]]) -> np.ndarray:
@@ -212,7 +215,7 @@ def test_geopackage_layers_in_the_mosaic_crs(real_plan: tuple[PlanLayers, dict[s
         "trajectories": 3,
         "starts": 3,
         "start_zones": 5,
-        "no_go_zones": 0,
+        "no_go_zones": 1,
         "damage": 0,
         "information_map_footprint": 1,
     }

@@ -222,7 +222,7 @@ def zones_to_domain(
 def _segment_length(g: Any) -> float:
     """Densify edges before a reprojection (a long straight edge in lon/lat is curved in UTM)."""
     x0, y0, x1, y1 = g.bounds
-    return max(x1 - x0, y1 - y0, 1e-12) / 64.0
+    return float(max(x1 - x0, y1 - y0, 1e-12)) / 64.0
 
 
 def obstacle_zone(
@@ -246,7 +246,9 @@ def obstacle_zone(
     ]
     if not geoms or not robot_types:
         return None
-    merged = shapely.union_all([g.buffer(buffer_m, join_style="mitre", mitre_limit=2.0) if buffer_m > 0 else g for g in geoms])
+    merged = shapely.union_all(
+        [g.buffer(buffer_m, join_style="mitre", mitre_limit=2.0) if buffer_m > 0 else g for g in geoms]
+    )
     merged = _polygonal(merged.intersection(clip))
     if merged.is_empty:
         return None
@@ -348,7 +350,9 @@ def start_areas(
                 )
     for t in team_names:
         own = [
-            (i, n) for i, (n, ty, g) in enumerate(starts) if (ty is None or t in ty) and g is not None and not g.is_empty
+            (i, n)
+            for i, (n, ty, g) in enumerate(starts)
+            if (ty is None or t in ty) and g is not None and not g.is_empty
         ]
         if own and all(areas[(i, t)].is_empty for i, _ in own):
             names = sorted({n for b in blocked if b["robot_type"] == t for n in b["no_go_zones"]})
@@ -431,6 +435,8 @@ def check_reachable(
             worst = parts[int(np.argmax(np.where(reach, -1.0, mass)))]
             edge = worst.buffer(max(width, height) * 1e-6)
             names = [z.name for z in zones if z.applies_to(t) and z.geometry.intersects(edge)]
+            if len(names) > 1:  # the edge of the imagery borders every part; name the zones that cut
+                names = [n for n in names if n != OUTSIDE_IMAGERY]
             raise UnreachableInformationError(
                 f"no-go zone(s) {names} cut the site: robot type {t!r} can reach only {frac:.0%} of the "
                 f"information open to it from its start zones ({1 - frac:.0%} lies beyond the zones); add a "

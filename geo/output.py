@@ -99,9 +99,7 @@ def no_go_feature_collection(scene: Scene) -> dict[str, Any]:
         if not polys:
             continue
         geometry = (
-            polys[0]
-            if len(polys) == 1
-            else {"type": "MultiPolygon", "coordinates": [p["coordinates"] for p in polys]}
+            polys[0] if len(polys) == 1 else {"type": "MultiPolygon", "coordinates": [p["coordinates"] for p in polys]}
         )
         props = {
             "name": z.name,

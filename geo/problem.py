@@ -108,7 +108,9 @@ def scene_to_problem(
     }
     if scene.no_go_zones:
         names = [str(e["name"]) for e in entries]
-        doc["no_go_zones"] = spec_entries(scene.no_go_zones, width=scene.domain[0], height=scene.domain[1], team_names=names)
+        doc["no_go_zones"] = spec_entries(
+            scene.no_go_zones, width=scene.domain[0], height=scene.domain[1], team_names=names
+        )
     if starts is not None:
         doc["starts"] = [[float(x), float(y)] for x, y in starts]
     if options is not None:

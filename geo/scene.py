@@ -467,9 +467,7 @@ def build_scene(
     report["start_zones"] = zrep if zones is not None else None
     if no_go:
         starts = {n: _start_geometry(tc) for n, tc in cands.items()}
-        nogo_report["reachable_fraction"] = check_reachable(
-            info_map, no_go, starts, width=width_m, height=height_m
-        )
+        nogo_report["reachable_fraction"] = check_reachable(info_map, no_go, starts, width=width_m, height=height_m)
         closed = scene.closed_fraction(names) if names else np.zeros_like(info_map)
         nogo_report["closed_information_fraction"] = float((info_map * closed).sum())
         nogo_report["blocked_start_zones"] = (zrep or {}).get("blocked_by_no_go_zones", [])

@@ -7,7 +7,6 @@ from typing import TYPE_CHECKING, Any
 from pydantic import ValidationError
 
 from geo import nogo as geo_names
-
 from service.problems import NO_SUCH_RASTER, ServiceError, invalid_field, invalid_input, problem_for_exception
 from service.processes.base import ProcessContext, RasterLookup
 from service.processes.inputs import PlanOptions, SceneInputsBase

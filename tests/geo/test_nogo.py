@@ -53,7 +53,9 @@ def _fc(*features: dict[str, Any], utm: bool = True) -> dict[str, Any]:
 
 
 def _lonlat(feature: dict[str, Any]) -> dict[str, Any]:
-    rings = [transform_xy("EPSG:32615", "EPSG:4326", np.asarray(r)).tolist() for r in feature["geometry"]["coordinates"]]
+    rings = [
+        transform_xy("EPSG:32615", "EPSG:4326", np.asarray(r)).tolist() for r in feature["geometry"]["coordinates"]
+    ]
     return {**feature, "geometry": {"type": "Polygon", "coordinates": rings}}
 
 
@@ -65,9 +67,7 @@ STARTS = _fc(
 
 @pytest.fixture
 def site(make_tif: MakeTif) -> Path:
-    return make_tif(
-        np.full((3, 100, 100), 90, dtype=np.uint8), transform=Affine(1.0, 0.0, X0, 0.0, -1.0, Y0 + 100)
-    )
+    return make_tif(np.full((3, 100, 100), 90, dtype=np.uint8), transform=Affine(1.0, 0.0, X0, 0.0, -1.0, Y0 + 100))
 
 
 @pytest.fixture
@@ -154,7 +154,11 @@ def test_robot_types_close_a_zone_to_their_types_only(site: Path) -> None:
             InvalidGeometryError,
             "feature 1 ('pole') is a 'Point'",
         ),
-        (_feature([[[0, 0], [1, 1], [1, 1], [0, 0]]], name="flat"), InvalidGeometryError, "feature 1 ('flat') has no area"),
+        (
+            _feature([[[0, 0], [1, 1], [1, 1], [0, 0]]], name="flat"),
+            InvalidGeometryError,
+            "feature 1 ('flat') has no area",
+        ),
         (_feature([_ring(1, 1, 2, 2)], name="x", robot_types=[]), InvalidGeometryError, "'robot_types' must be"),
         (_feature([_ring(1, 1, 2, 2)], name="fire"), InvalidGeometryError, "also used by feature 0"),
         (_feature([[[0, 0], ["a", 1], [1, 1], [0, 0]]], name="junk"), InvalidGeometryError, "malformed coordinates"),
@@ -215,7 +219,9 @@ def test_buildings_off_the_imagery_are_an_error_as_damage_is(site: Path) -> None
 
 def test_outside_the_imagery_is_a_simplified_zone_for_every_type(half_site: Path) -> None:
     starts = _fc(_feature([_ring(50, 5, 70, 20)], name="pad"))
-    scene = _scene(half_site, start_zones=starts, options={"outside_imagery": "no_go", "outside_imagery_tolerance_m": 1.0})
+    scene = _scene(
+        half_site, start_zones=starts, options={"outside_imagery": "no_go", "outside_imagery_tolerance_m": 1.0}
+    )
     (zone,) = scene.no_go_zones
     assert zone.name == OUTSIDE_IMAGERY and zone.robot_types is None and zone.source == "outside_imagery"
     assert zone.geometry.covers(shapely.box(0, 0, 30, 100))  # every point off the imagery

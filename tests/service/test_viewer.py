@@ -184,7 +184,7 @@ def test_geojson_by_f_and_by_accept(client: httpx.Client, job: dict[str, Any]) -
     layers: dict[str, int] = {}
     for f in doc["features"]:
         layers[f["properties"]["layer"]] = layers.get(f["properties"]["layer"], 0) + 1
-    assert layers == {"start_zones": 5, "trajectories": 3, "starts": 3}
+    assert layers == {"start_zones": 5, "no_go_zones": 1, "trajectories": 3, "starts": 3}  # outside the imagery
     for f in doc["features"]:
         if f["properties"]["layer"] == "trajectories":
             assert (
@@ -341,7 +341,7 @@ def test_viewer_in_headless_chromium(
         "information_map_footprint": 1,
         "damage": 3,
         "start_zones": 5,
-        "no_go_zones": 0,
+        "no_go_zones": 1,
         "trajectories": 3,
         "starts": 3,
     }
@@ -349,6 +349,7 @@ def test_viewer_in_headless_chromium(
     for cls, n in (("ergosar-trajectory", 3), ("ergosar-start", 3), ("ergosar-robot", 3), ("ergosar-damage", 3)):
         assert page.locator(f"path.{cls}").count() == n, cls
     assert page.locator("path.ergosar-start-zone").count() == 5
+    assert page.locator("path.ergosar-no-go").count() == 1  # the default zone outside the imagery
     assert page.locator(".ergosar-arrow").count() >= 3  # direction arrows
     assert page.locator("img.ergosar-ortho").count() == 1 and page.locator("img.ergosar-heat").count() == 1
     page.wait_for_function(

@@ -134,7 +134,7 @@
     overlays["no-go zones"] = polyLayer(
       "no_go_zones",
       () => ({ color: "#d50000", weight: 2, fillColor: "#d50000", fillOpacity: 0.3, className: "ergosar-no-go" }),
-      (p) => "no-go zone " + (p.name || ""),
+      (p) => "no-go zone " + (p.name || "") + (p.robot_types ? " (closed to " + p.robot_types + ")" : " (all types)"),
     ).addTo(map);
 
     // robots: path, direction arrows, start, a marker at time t

@@ -121,7 +121,15 @@ def test_unknown_things_are_ogc_problems(client: httpx.Client) -> None:
         (lambda i: i.update(orthomosaic={"href": "file:///etc/passwd"}), "inputs.orthomosaic.href"),
         (lambda i: i.update(surprise=1), "inputs.surprise"),
         (lambda i: i.update(damage={"type": "Topology"}), "inputs.damage"),
-        (lambda i: i["damage"].update(features=[]), "inputs.damage"),
+        (
+            lambda i: i.update(
+                no_go_zones={
+                    "type": "FeatureCollection",
+                    "features": [{"type": "Feature", "geometry": {"type": "Point", "coordinates": [0, 0]}}],
+                }
+            ),
+            "inputs.no_go_zones.features.0.geometry",
+        ),
     ],
 )
 def test_invalid_inputs_are_422_naming_the_field(
@@ -301,3 +309,38 @@ def test_raster_deleted_before_the_job_ran(client: httpx.Client) -> None:
     done = wait_status(client, job["jobID"], {"failed", "successful"}, 30)
     assert done["status"] == "failed" and done["error"]["status"] == 422, done
     assert done["error"]["type"].endswith("no-such-raster")
+
+
+def test_the_webodm_orthophoto_planned_with_no_damage(client: httpx.Client, raster: dict[str, Any]) -> None:
+    """The first sortie: imagery, start zones and a team, no damage labels yet (a uniform prior)."""
+    inputs = scene_inputs(raster["bounds_wgs84"], f"/rasters/{raster['id']}")
+    del inputs["damage"]
+    inputs["horizon_s"] = 30
+    inputs["options"] |= {"planning_grid": 24, "baseline": False, "nodata_fill_value": 255, "nodata_fill_tolerance": 5}
+    r = _execute(client, "plan-search", inputs)
+    assert r.status_code == 201, r.text
+    done = wait_status(client, r.json()["jobID"], {"successful", "failed"}, 120)
+    assert done["status"] == "successful", done
+    assert "uniform information over the footprint" in done["message"]
+    res = client.get(f"/jobs/{done['jobID']}/results").json()
+    assert res["metrics"]["prior"] == "uniform" and res["report"]["damage"] is None
+    (zone,) = res["no_go_zones"]["features"]
+    assert zone["properties"] == zone["properties"] | {"name": "outside the imagery", "robot_types": None}
+    assert len(res["trajectories"]["features"]) == 3
+
+
+def test_a_start_zone_inside_a_no_go_zone_is_422_and_no_job(client: httpx.Client, raster: dict[str, Any]) -> None:
+    inputs = scene_inputs(raster["bounds_wgs84"], f"/rasters/{raster['id']}")
+    zone = inputs["start_zones"]["features"][1]  # the UGV's road, inside a UGV-only zone of the same shape
+    inputs["no_go_zones"] = {
+        "type": "FeatureCollection",
+        "features": [{**zone, "properties": {"name": "flooded road", "robot_types": ["ugv"]}}],
+    }
+    before = client.get("/jobs", params={"limit": 1}).json()["numberMatched"]
+    body = _problem(_execute(client, "plan-search", inputs), 422)
+    assert body["type"] == "urn:ergosar:problem:start-zone-in-no-go-zone"
+    assert "'ugv-road'" in body["detail"] and "'flooded road'" in body["detail"]
+    assert body["errors"] == [
+        {"field": "inputs.no_go_zones.features.0", "message": "no-go zone 'flooded road': " + body["detail"]}
+    ]
+    assert client.get("/jobs", params={"limit": 1}).json()["numberMatched"] == before, "no job was stored"

@@ -32,6 +32,7 @@ from service_testkit import (
     wait_until,
 )
 
+import geo
 from service.jobs.store import JobStore
 from service.settings import Settings
 
@@ -181,6 +182,69 @@ def test_plan_search_end_to_end(deployment: Deployment, raster: dict[str, Any]) 
     assert metrics["ergodic_metric"] > 0 and metrics["ergodic_metric_single_random"] > 0
     cov = metrics["coverage"]["coverage"]
     assert cov == sorted(cov) and 0 < cov[-1] <= 1
+
+
+def _mosaic_xy(lonlat: Any) -> np.ndarray:
+    to_crs = Transformer.from_crs("EPSG:4326", "EPSG:32615", always_xy=True)
+    a = np.asarray(lonlat, dtype=float).reshape(-1, 2)
+    return np.column_stack(to_crs.transform(a[:, 0], a[:, 1]))
+
+
+def _in_mosaic_crs(geometry: dict[str, Any]) -> Any:
+    return shapely.transform(shapely.geometry.shape(geometry), _mosaic_xy)
+
+
+def test_paths_keep_out_of_the_no_go_zones_and_on_the_imagery(deployment: Deployment, raster: dict[str, Any]) -> None:
+    """A fire across the middle closed to all, a debris field closed to the UGV, the white collar off the imagery.
+
+    Checked exactly in the mosaic's CRS with shapely: no sample deeper than 0.5 m inside a zone closed to its
+    type, no step between two samples through one, and every sample on imagery (not the white collar).
+    """
+    inputs = scene_inputs(raster["bounds_wgs84"], f"/rasters/{raster['id']}")
+    w, s, e, n = raster["bounds_wgs84"]
+
+    def box(fx0: float, fy0: float, fx1: float, fy1: float) -> list[Any]:
+        x0, x1, y0, y1 = w + (e - w) * fx0, w + (e - w) * fx1, s + (n - s) * fy0, s + (n - s) * fy1
+        return [[[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]]]
+
+    inputs["no_go_zones"] = {
+        "type": "FeatureCollection",
+        "features": [
+            {
+                "type": "Feature",
+                "properties": {"name": "fire"},
+                "geometry": {"type": "Polygon", "coordinates": box(0.45, 0.45, 0.55, 0.8)},
+            },
+            {
+                "type": "Feature",
+                "properties": {"name": "debris", "robot_types": ["ugv"]},
+                "geometry": {"type": "Polygon", "coordinates": box(0.6, 0.55, 0.8, 0.65)},
+            },
+        ],
+    }
+    inputs["options"] |= {"nodata_fill_value": 255, "nodata_fill_tolerance": 5, "baseline": False}
+    with deployment.client() as c:
+        job = _execute(c, inputs)
+        done = wait_status(c, job["jobID"], TERMINAL, 180)
+        assert done["status"] == "successful", done
+        res = c.get(f"/jobs/{job['jobID']}/results").json()
+    zones = {f["properties"]["name"]: f for f in res["no_go_zones"]["features"]}
+    assert set(zones) == {"fire", "debris", "outside the imagery"}
+    _, mask, tf = geo.io.read_valid_mask(ORTHOPHOTO, out_shape=(212, 212), fill_value=255, fill_tolerance=5)
+    assert mask is not None and 0.7 < mask.mean() < 0.85  # the octagon, without its white corners
+    for f in res["trajectories"]["features"]:
+        rtype = f["properties"]["robot_type"]
+        xy = _mosaic_xy(f["geometry"]["coordinates"])
+        steps = shapely.linestrings(np.stack([xy[:-1], xy[1:]], axis=1))
+        for name, z in zones.items():
+            types = z["properties"]["robot_types"]
+            if types is not None and rtype not in types:
+                continue
+            core = _in_mosaic_crs(z["geometry"]).buffer(-0.5)  # 0.5 m tolerance
+            assert not shapely.intersects(core, shapely.points(xy)).any(), f"a {rtype} sample is inside {name!r}"
+            assert not shapely.intersects(core, steps).any(), f"a {rtype} step crosses {name!r}"
+        rows, cols = rasterio.transform.rowcol(tf, xy[:, 0], xy[:, 1])
+        assert mask[np.asarray(rows), np.asarray(cols)].all(), f"a {rtype} sample is off the imagery"
 
 
 def test_idempotent_resubmission(deployment: Deployment, raster: dict[str, Any]) -> None:

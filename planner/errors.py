@@ -13,3 +13,16 @@ class InvalidProblemError(PlannerError, ValueError):
 
 class InfeasibleTeamError(PlannerError, ValueError):
     """The team cannot be placed: a type has no usable start, or starts were given for the wrong robots."""
+
+
+class ZoneInfeasibleError(InfeasibleTeamError):
+    """No-go zones make a type unplannable: every start of the type lies in a zone closed to it, or the
+    part of the site its starts can reach holds almost none of the information.
+
+    ``zone`` names the zone (or zones, comma-separated) responsible, ``type_name`` the team entry.
+    """
+
+    def __init__(self, message: str, *, zone: str, type_name: str) -> None:
+        super().__init__(message)
+        self.zone = zone
+        self.type_name = type_name

@@ -5,6 +5,9 @@ deviation ``sigma`` sees a disc of radius ``2 sigma`` around itself, and each sa
 inside that disc detects a target with probability ``detection_prob``, independently; a point sensor sees
 a disc of ``options.coverage_radius`` (default 2% of the domain diagonal) with probability 1.
 
+Endurance: a robot detects only at its active samples (``Trajectory.active_steps``); after its type's
+``endurance_s`` it has stopped and sees nothing.
+
 Targets: ``n_targets`` points drawn from the map (a cell by its mass, uniform inside it) with a fixed
 ``seed`` (default 0, *not* the problem's seed: every plan on one map is scored on the same targets, so
 differences between plans are not noise of the draw). For each target the probability that its first
@@ -49,11 +52,11 @@ class RobotEvaluation:
     path_length : float
         Length of the path (domain units).
     duration_s : float
-        Time from the first to the last sample (seconds).
+        Time from the first to the last active sample (seconds): the horizon, or the type's endurance.
     mean_speed : float
         ``path_length / duration_s`` (domain units per second).
     end_to_start : float
-        Distance from the last position back to the start (domain units).
+        Distance from the last active position back to the start (domain units).
     detected_first : float
         Expected share of all targets whose first detection is by this robot.
     sensor_radius : float
@@ -217,7 +220,7 @@ def _coverage(problem: Problem, result: PlanResult, T: int) -> Array:
     first = np.full(len(cells), np.inf)
     for tr in result.trajectories:
         t = problem.types[problem.robot_type[tr.robot]]
-        for t_idx, cl in enumerate(tree.query_ball_point(tr.positions, t.radius)):
+        for t_idx, cl in enumerate(tree.query_ball_point(tr.active_positions, t.radius)):
             if cl:
                 np.minimum.at(first, np.asarray(cl), t_idx)
     fin = np.isfinite(first)
@@ -259,7 +262,7 @@ def evaluate_plan(
     ev_robot: list[Array] = []
     for tr in result.trajectories:
         t = problem.types[problem.robot_type[tr.robot]]
-        thits = ttree.query_ball_point(tr.positions, t.radius)
+        thits = ttree.query_ball_point(tr.active_positions, t.radius)
         lens = np.fromiter((len(h) for h in thits), dtype=np.int64, count=len(thits))
         total = int(lens.sum())
         if total:
@@ -293,16 +296,17 @@ def evaluate_plan(
     robots = []
     for tr in result.trajectories:
         t = problem.types[problem.robot_type[tr.robot]]
-        xy = tr.positions
+        xy = tr.active_positions
         length = float(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1)))
+        duration = float(times[len(xy) - 1])
         robots.append(
             RobotEvaluation(
                 tr.robot,
                 tr.type_name,
                 tr.index,
                 length,
-                horizon,
-                length / horizon if horizon > 0 else 0.0,
+                duration,
+                length / duration if duration > 0 else 0.0,
                 float(np.linalg.norm(xy[-1] - xy[0])),
                 float(p_first_by_robot[tr.robot]),
                 float(t.radius),

@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 from planner.checks import make_result
 from planner.errors import InfeasibleTeamError
 from planner.problem import Problem, build_problem
+from planner.repair import repair_plan
 from planner.result import PlanProgress, PlanResult
 from planner.runner import Cancelled, Group, Runner, Solution, Tracker, spectral_targets
 from planner.spec import METHODS, ProblemSpec
@@ -289,6 +290,9 @@ def plan(
     pos = runner.positions(sols)
     refs: dict[int, dict[str, object]] = {s.robot: s.ref for sol in sols for s in sol.seats}
     robots = sorted(pos)
+    t_rep = time.perf_counter()
+    paths, repaired = repair_plan(problem, [pos[r][0] for r in robots])
+    timings["repair_s"] = time.perf_counter() - t_rep
     problems = ["the objective became non-finite during optimisation (numerical failure)"] if runner.nonfinite else []
     status = "time_limit" if runner.timed_out else ("max_iterations" if runner.hit_limit else "converged")
     wall = time.perf_counter() - t_start
@@ -297,7 +301,7 @@ def plan(
         problem,
         method=method,
         planner=planner_mode,
-        positions=[pos[r][0] for r in robots],
+        positions=paths,
         starts=np.array([pos[r][1] for r in robots]),
         refs=[refs[r] for r in robots],
         how=how,
@@ -315,6 +319,7 @@ def plan(
                 "shortfall": tracker.shortfall,
             },
             "initial_paths": [s.initial for s in sols],
+            "repaired": repaired,
         },
     )
     tracker.done = tracker.total

@@ -15,7 +15,14 @@ Terms here:
 - :class:`DetectionTerm`: ``J``, the detection model's expected time to first detection over the horizon
   (:mod:`planner.detection`);
 - :class:`BoundaryTerm`: a quadratic penalty keeping diff-drive robots inside a slightly shrunk domain
-  (a *constraint*: left out of the objective value plans are compared by).
+  (a *constraint*: left out of the objective value plans are compared by);
+- :class:`ZoneTerm`: a quadratic penalty on samples closer than a margin to (or inside) the no-go zones
+  closed to their type, from the type's signed-distance raster (a constraint);
+- :class:`ReturnTerm`: a quadratic penalty on the distance from each returning robot's last active sample
+  to its start beyond half a step (a constraint).
+
+Endurance: a block's robots are active for its first ``Level.active[b]`` samples; the samples after
+that are held (the rollout stops them), and the ergodic and detection terms leave them out.
 """
 
 from __future__ import annotations
@@ -29,6 +36,7 @@ from numpy.typing import NDArray
 
 from planner.basis import Basis, PointSet, point_set
 from planner.detection import DetectionModel
+from planner.zones import DistanceField
 
 Array = NDArray[np.float64]
 
@@ -50,11 +58,26 @@ class Level:
     steps: int
     horizon_steps: int
     blocks: tuple[BlockLayout, ...]
+    active: tuple[int, ...] = ()
 
     @property
     def n_robots(self) -> int:
         """Robots in all blocks."""
         return sum(b.n for b in self.blocks)
+
+    def active_samples(self, i: int) -> int:
+        """Active samples of block ``i`` at this level (all ``steps + 1`` without an endurance limit)."""
+        return self.active[i] if self.active else self.steps + 1
+
+    def sample_weights(self, i: int) -> Array | None:
+        """Per flattened sample of block ``i`` (robot-major), 1 while active, 0 after; None when all active."""
+        a = self.active_samples(i)
+        s = self.steps + 1
+        if a >= s:
+            return None
+        one = (np.arange(s) < a).astype(np.float64)
+        out: Array = np.tile(one, self.blocks[i].n)
+        return out
 
 
 class Term(Protocol):
@@ -93,9 +116,9 @@ class ErgodicTerm:
         c = np.zeros_like(self.target)
         inv_s = 1.0 / (level.steps + 1)
         sets = []
-        for b, pos in zip(level.blocks, positions, strict=True):
+        for i, (b, pos) in enumerate(zip(level.blocks, positions, strict=True)):
             ps = point_set(self.basis, _flat(pos), self.method)
-            c += self.weights[b.type_index] * ps.coefficients() * inv_s
+            c += self.weights[b.type_index] * ps.coefficients(level.sample_weights(i)) * inv_s
             sets.append(ps)
         return c, sets
 
@@ -108,8 +131,11 @@ class ErgodicTerm:
         value = scale * float(np.sum(basis.lam * diff * diff))
         gc = (2.0 * scale / (level.steps + 1)) * basis.lam * diff
         grads = []
-        for b, pos, ps in zip(level.blocks, positions, sets, strict=True):
+        for i, (b, pos, ps) in enumerate(zip(level.blocks, positions, sets, strict=True)):
             g = ps.gradient(gc * self.weights[b.type_index])
+            sw = level.sample_weights(i)
+            if sw is not None:
+                g = g * sw[None, :]
             grads.append(g.reshape(pos.shape))
         return value, grads
 
@@ -135,13 +161,19 @@ class PrefixErgodicTerm:
         bounds = [0, *ends]
         seg_sets: list[list[PointSet]] = []
         seg_c: list[list[Array]] = []
-        for b, pos in zip(level.blocks, positions, strict=True):
+        masks: list[list[Array | None]] = []
+        for i, (b, pos) in enumerate(zip(level.blocks, positions, strict=True)):
             sets: list[PointSet] = []
             cs: list[Array] = []
+            act = level.active_samples(i)
+            mk: list[Array | None] = []
             for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
                 ps = point_set(basis, _flat(np.ascontiguousarray(pos[:, :, lo:hi])), self.method)
                 sets.append(ps)
-                cs.append(self.weights[b.type_index] * ps.coefficients())
+                sw = None if act >= hi else np.tile((np.arange(lo, hi) < act).astype(np.float64), b.n)
+                mk.append(sw)
+                cs.append(self.weights[b.type_index] * ps.coefficients(sw))
+            masks.append(mk)
             seg_sets.append(sets)
             seg_c.append(cs)
         w = 1.0 / len(ends)
@@ -159,6 +191,9 @@ class PrefixErgodicTerm:
             for s, (lo, hi) in enumerate(zip(bounds[:-1], bounds[1:], strict=True)):
                 a = sum(adj_prefix[j] for j in range(s, len(ends)))
                 gs = seg_sets[bi][s].gradient(a * self.weights[b.type_index])
+                sw = masks[bi][s]
+                if sw is not None:
+                    gs = gs * sw[None, :]
                 g[:, :, lo:hi] = gs.reshape(2, b.n, hi - lo)
             grads.append(g)
         return value, grads
@@ -174,9 +209,18 @@ class DetectionTerm:
 
     def value_and_grad(self, level: Level, positions: Sequence[Array]) -> tuple[float, list[Array]]:
         """See :class:`Term`."""
-        samples = [(b.type_index, np.moveaxis(pos, 0, -1)) for b, pos in zip(level.blocks, positions, strict=True)]
+        acts = [level.active_samples(i) for i in range(len(level.blocks))]
+        samples = [
+            (b.type_index, np.moveaxis(pos[:, :, :a], 0, -1))
+            for b, pos, a in zip(level.blocks, positions, acts, strict=True)
+        ]
         value, grads = self.model.value_and_grad(samples, level.steps, level.factor)
-        return value, [np.moveaxis(g, -1, 0) for g in grads]
+        out = []
+        for pos, g, a in zip(positions, grads, acts, strict=True):
+            full = np.zeros_like(pos)
+            full[:, :, :a] = np.moveaxis(g, -1, 0)
+            out.append(full)
+        return value, out
 
 
 @dataclass
@@ -208,6 +252,76 @@ class BoundaryTerm:
             viol = np.minimum(pos - lo, 0.0) + np.maximum(pos - hi, 0.0)
             value += scale * float(np.sum(viol * viol))
             grads.append(2.0 * scale * viol)
+        return value, grads
+
+
+@dataclass
+class ZoneTerm:
+    """Quadratic penalty for samples nearer than ``margins[type]`` to the zones closed to their type.
+
+    ``fields[type]`` is the type's signed-distance raster (positive outside, domain units, bilinear); a
+    sample at signed distance ``s`` costs ``((margin - s)_+ / margin)^2``, averaged over the team's samples
+    and times ``weight`` (a constraint, raised until the paths are clear).
+    """
+
+    fields: Mapping[int, DistanceField]
+    margins: Mapping[int, float]
+    weight: float = 1.0
+    name: str = "no_go"
+    constraint: bool = True
+
+    def value_and_grad(self, level: Level, positions: Sequence[Array]) -> tuple[float, list[Array]]:
+        """See :class:`Term`."""
+        value = 0.0
+        grads = []
+        norm = self.weight / (level.n_robots * (level.steps + 1))
+        for b, pos in zip(level.blocks, positions, strict=True):
+            f = self.fields.get(b.type_index)
+            if f is None:
+                grads.append(np.zeros_like(pos))
+                continue
+            m = self.margins[b.type_index]
+            d, gd = f.sample(_flat(pos))
+            viol = np.maximum(m - d, 0.0) / m
+            value += norm * float(viol @ viol)
+            g = (-2.0 * norm / m) * viol[:, None] * gd
+            grads.append(np.ascontiguousarray(g.T).reshape(pos.shape))
+        return value, grads
+
+
+@dataclass
+class ReturnTerm:
+    """Quadratic penalty on ``(|x_end - x_0| - tol_type)_+ / L`` of returning robots (a constraint).
+
+    ``x_end`` is a robot's last active sample, ``tol[type]`` half its fine step, ``L`` the shorter side of
+    the domain; averaged over the returning robots, times ``weight``.
+    """
+
+    tol: Mapping[int, float]
+    length: float
+    weight: float = 50.0
+    name: str = "return"
+    constraint: bool = True
+
+    def value_and_grad(self, level: Level, positions: Sequence[Array]) -> tuple[float, list[Array]]:
+        """See :class:`Term`."""
+        n_ret = sum(b.n for b in level.blocks if b.type_index in self.tol) or 1
+        norm = self.weight / (n_ret * self.length * self.length)
+        value = 0.0
+        grads = []
+        for i, (b, pos) in enumerate(zip(level.blocks, positions, strict=True)):
+            g = np.zeros_like(pos)
+            if b.type_index in self.tol:
+                e = level.active_samples(i) - 1
+                diff = pos[:, :, e] - pos[:, :, 0]  # (2, n)
+                dist = np.sqrt(np.sum(diff * diff, axis=0))
+                over = np.maximum(dist - self.tol[b.type_index], 0.0)
+                value += norm * float(over @ over)
+                unit = diff / np.maximum(dist, 1e-300)
+                ge = 2.0 * norm * over * unit
+                g[:, :, e] += ge
+                g[:, :, 0] -= ge
+            grads.append(g)
         return value, grads
 
 

@@ -9,9 +9,14 @@ from numpy.typing import NDArray
 
 from planner.basis import Basis, auto_n_coefficients
 from planner.detection import DetectionModel, SensorKernel
-from planner.errors import InfeasibleTeamError, InvalidProblemError
+from planner.errors import InfeasibleTeamError, InvalidProblemError, ZoneInfeasibleError
 from planner.geometry import contains, nearest_point_in, subdivide, triangle_areas, triangulate
 from planner.spec import GaussianMixture, GaussianSensor, PointSensor, ProblemSpec
+from planner.zones import DistanceField, ZoneGeometry, any_contains, rasterize, signed_distance
+
+MIN_REACHABLE_MASS = 0.05
+"""A type whose starts reach less than this share of the information (grid flood fill around the zones
+closed to it) is refused with :class:`~planner.errors.ZoneInfeasibleError`."""
 
 Array = NDArray[np.float64]
 
@@ -41,22 +46,33 @@ class StartPlace:
     triangles: Array | None = None
     polygon: Array | None = None
 
+    zones: list[ZoneGeometry] = field(default_factory=list)
+    fallback: Array | None = None
+
     def draw(self, rng: np.random.Generator) -> Array:
-        """A start drawn from this place (uniform by area inside a region)."""
+        """A start drawn from this place (uniform by area inside a region, outside the type's zones)."""
         if self.point is not None:
             return self.point.copy()
         from planner.geometry import sample_in_triangles
 
         assert self.triangles is not None
-        out: Array = sample_in_triangles(self.triangles, 1, rng)[0]
-        return out
+        for _ in range(200):
+            out: Array = sample_in_triangles(self.triangles, 1, rng)[0]
+            if not self.zones or not any_contains(self.zones, out[None])[0]:
+                return out
+        assert self.fallback is not None
+        return self.fallback.copy()
 
     def nearest(self, p: Array) -> Array:
-        """The point of this place nearest to ``p``."""
+        """The point of this place nearest to ``p`` (outside the type's zones: else a screening point)."""
         if self.point is not None:
             return self.point.copy()
         assert self.polygon is not None
-        return nearest_point_in(self.polygon, p)
+        q = nearest_point_in(self.polygon, p)
+        if self.zones and any_contains(self.zones, q[None])[0]:
+            assert self.fallback is not None
+            return self.fallback.copy()
+        return q
 
     def contains(self, p: Array, tol: float) -> bool:
         """Whether ``p`` lies in this place (within ``tol`` domain units)."""
@@ -86,6 +102,10 @@ class AgentTypeModel:
     places: list[StartPlace]
     options: list[StartOption]
     radius: float = 0.0
+    active: int = 0
+    return_to_start: bool = False
+    zones: list[ZoneGeometry] = field(default_factory=list)
+    sdf: DistanceField | None = None
 
     @property
     def kernel(self) -> SensorKernel:
@@ -107,6 +127,9 @@ class Problem:
     seed: int
     centre: Array
     robot_type: list[int] = field(default_factory=list)
+    zones: list[ZoneGeometry] = field(default_factory=list)
+    dropped_mass: float = 0.0
+    reachable: dict[str, float] = field(default_factory=dict)
     _detection: DetectionModel | None = field(default=None, repr=False)
 
     @property
@@ -129,8 +152,20 @@ class Problem:
 
     @property
     def total_detection(self) -> float:
-        """Sum over robots of their detection probability (normalises the team coefficients)."""
-        return sum(t.count * t.detection_prob for t in self.types)
+        """Sum over robots of their detection probability times their active share of the horizon
+        (normalises the team coefficients: the team's time average is over its active robot-samples).
+        """
+        return sum(t.count * t.detection_prob * t.active / self.horizon_steps for t in self.types)
+
+    def no_go_report(self) -> dict[str, object]:
+        """What the zones did to the problem: zone names and types, mass dropped, reachable shares."""
+        return {
+            "zones": [
+                {"name": z.name, "robot_types": sorted(self.types[i].name for i in z.closed_to)} for z in self.zones
+            ],
+            "dropped_mass": self.dropped_mass,
+            "reachable_mass": dict(self.reachable),
+        }
 
     def weight(self, t: AgentTypeModel) -> Array:
         """Coefficient weight of one robot of type ``t`` in the team metric: ``F_t / sum_i p_i``."""
@@ -154,7 +189,73 @@ def gmm_grid(gmm: GaussianMixture, width: float, height: float, resolution: int)
     return out
 
 
-def _type_places(t_index: int, spec: ProblemSpec, region_samples: int) -> tuple[list[StartPlace], list[StartOption]]:
+def _type_places(
+    t_index: int, spec: ProblemSpec, region_samples: int, zones: list[ZoneGeometry]
+) -> tuple[list[StartPlace], list[StartOption]]:
+    """The type's start places and screening options, without anything inside the zones closed to it.
+
+    A region's screening points inside a zone are dropped, a region triangle that meets a zone gives fixed
+    screening points (no continuous refinement that could move a start into the zone), and a region left
+    without screening points is dropped.
+
+    Raises
+    ------
+    ZoneInfeasibleError
+        If nothing of the type's start set lies outside its zones.
+    """
+    places, options = _raw_places(t_index, spec, region_samples)
+    if not zones:
+        return places, options
+    t = spec.team[t_index]
+    tol = 1e-9 * max(spec.domain.width, spec.domain.height)
+    keep_opts = [o for o in options if not any_contains(zones, o.point[None], tol)[0]]
+    for o in keep_opts:
+        if o.triangle is not None and any(_triangle_meets(o.triangle, z) for z in zones):
+            o.triangle = None
+    keep_places = []
+    for pl in places:
+        if pl.point is not None:
+            if not any_contains(zones, pl.point[None], tol)[0]:
+                keep_places.append(pl)
+            continue
+        mine = [o for o in keep_opts if o.kind == pl.kind and o.index == pl.index]
+        if not mine:
+            assert pl.triangles is not None
+            # denser probe before giving the region up
+            small, _ = subdivide(pl.triangles, 256)
+            cents = small.mean(axis=1)
+            free = cents[~any_contains(zones, cents, tol)]
+            if free.size == 0:
+                continue
+            pt = free[0]
+            keep_opts.append(StartOption(pl.kind, pl.index, pt))
+            pl.fallback = pt
+        else:
+            pl.fallback = mine[0].point.copy()
+        pl.zones = zones
+        keep_places.append(pl)
+    if not keep_places or not keep_opts:
+        names = sorted({z.name for z in zones for o in options if z.contains(o.point[None], tol)[0]})
+        which = ", ".join(names) or ", ".join(z.name for z in zones)
+        raise ZoneInfeasibleError(
+            f"every start of type '{t.name}' lies inside no-go zone(s) closed to it ({which}): give the type a "
+            "start candidate or region outside them, or open the zone to the type",
+            zone=which,
+            type_name=t.name,
+        )
+    return keep_places, keep_opts
+
+
+def _triangle_meets(tri: Array, z: ZoneGeometry) -> bool:
+    """Whether a triangle and a zone's interior overlap (any edge crosses, or a vertex is inside either)."""
+    a = tri
+    b = np.roll(tri, -1, axis=0)
+    if z.crosses(a, b, tol=0.0).any():
+        return True
+    return bool(contains(tri, z.rings[0][:1], tol=0.0)[0])
+
+
+def _raw_places(t_index: int, spec: ProblemSpec, region_samples: int) -> tuple[list[StartPlace], list[StartOption]]:
     t = spec.team[t_index]
     w, h = spec.domain.width, spec.domain.height
     places: list[StartPlace] = []
@@ -205,13 +306,6 @@ def build_problem(spec: ProblemSpec) -> Problem:
         If the map has no mass or a start region is degenerate.
     """
     w, h = spec.domain.width, spec.domain.height
-    pending = [f"no_go_zones ({len(spec.no_go_zones)})"] if spec.no_go_zones else []
-    pending += [f"team '{t.name}'.return_to_start" for t in spec.team if t.return_to_start]
-    pending += [f"team '{t.name}'.endurance_s" for t in spec.team if t.endurance_s is not None]
-    if pending:
-        raise InvalidProblemError(
-            "this planner build validates but does not yet honour " + ", ".join(pending) + "; remove them to plan"
-        )
     radii = [sensor_radius(spec, t.sensor) for t in spec.team]
     k = spec.n_coefficients
     if not isinstance(k, int):
@@ -227,6 +321,32 @@ def build_problem(spec: ProblemSpec) -> Problem:
     if not np.isfinite(total) or total <= 0:
         raise InvalidProblemError("information_map has no mass inside the domain")
     grid = grid / total
+    zones = [
+        ZoneGeometry.of(
+            z.name,
+            z.polygon,
+            z.holes,
+            [i for i, t in enumerate(spec.team) if z.robot_types is None or t.name in z.robot_types],
+        )
+        for z in spec.no_go_zones
+    ]
+    all_types = frozenset(range(len(spec.team)))
+    closed_all = [z for z in zones if z.closed_to == all_types]
+    dropped = 0.0
+    if closed_all:
+        gy, gx = grid.shape
+        inside = rasterize(closed_all, w, h, gx, gy)
+        dropped = float(grid[inside].sum())
+        if dropped >= 1.0 - 1e-12:
+            raise ZoneInfeasibleError(
+                "the no-go zones closed to every type ("
+                + ", ".join(z.name for z in closed_all)
+                + ") cover all the information: there is nothing left to search",
+                zone=", ".join(z.name for z in closed_all),
+                type_name="every type",
+            )
+        grid = np.where(inside, 0.0, grid)
+        grid = grid / grid.sum()
     phi = basis.map_coefficients(grid)
     ny, nx = grid.shape
     xs = (np.arange(nx) + 0.5) * (w / nx)
@@ -235,7 +355,8 @@ def build_problem(spec: ProblemSpec) -> Problem:
     types: list[AgentTypeModel] = []
     robot_type: list[int] = []
     for ti, t in enumerate(spec.team):
-        places, options = _type_places(ti, spec, spec.options.region_samples)
+        tz = [z for z in zones if ti in z.closed_to]
+        places, options = _type_places(ti, spec, spec.options.region_samples, tz)
         if t.sensor.model == "gaussian":
             sigma: float | None = t.sensor.sigma
             pd = t.sensor.detection_prob
@@ -256,13 +377,88 @@ def build_problem(spec: ProblemSpec) -> Problem:
                 places=places,
                 options=options,
                 radius=radii[ti],
+                active=t.active_steps(spec.horizon_steps, spec.dt),
+                return_to_start=t.return_to_start,
+                zones=tz,
+                sdf=zone_field(tz, w, h, float(t.motion.max_speed * spec.dt)) if tz else None,
             )
         )
         robot_type.extend([ti] * t.count)
-    problem = Problem(spec, basis, grid, phi, types, spec.horizon_steps, spec.dt, spec.seed, centre, robot_type)
+    problem = Problem(
+        spec, basis, grid, phi, types, spec.horizon_steps, spec.dt, spec.seed, centre, robot_type, zones, dropped
+    )
+    for ti, tm in enumerate(types):
+        if tm.zones:
+            check_reachable(problem, ti)
     if spec.starts is not None:
         check_starts(problem, np.asarray(spec.starts, dtype=np.float64))
     return problem
+
+
+def zone_grid_shape(width: float, height: float, step: float) -> tuple[int, int]:
+    """``(ny, nx)`` of a type's zone raster: cells about half a step, 64 to 1024 per side."""
+    cell = max(0.5 * step, max(width, height) / 1024)
+    nx = int(np.clip(np.ceil(width / cell), 64, 1024))
+    ny = int(np.clip(np.ceil(height / cell), 64, 1024))
+    return ny, nx
+
+
+def zone_field(zones: list[ZoneGeometry], width: float, height: float, step: float) -> DistanceField:
+    """The signed-distance raster of ``zones`` (positive outside) on a type's zone grid."""
+    ny, nx = zone_grid_shape(width, height, step)
+    mask = rasterize(zones, width, height, nx, ny)
+    return DistanceField(signed_distance(mask, width, height), width, height)
+
+
+def check_reachable(problem: Problem, ti: int) -> None:
+    """Refuse a type whose starts reach (around its zones) less than :data:`MIN_REACHABLE_MASS` of the map.
+
+    Flood fill, 8-connected, over the cells of the type's zone raster outside its zones, from the cells of
+    its screening points; the share of the information map inside the component is recorded in
+    ``problem.reachable``.
+
+    Raises
+    ------
+    ZoneInfeasibleError
+        Naming the type and the zones that bound its component.
+    """
+    from scipy.ndimage import binary_dilation, label
+
+    t = problem.types[ti]
+    assert t.sdf is not None
+    w, h = problem.basis.width, problem.basis.height
+    blocked = t.sdf.values < 0
+    ny, nx = blocked.shape
+    lab, _ = label(~blocked, structure=np.ones((3, 3), dtype=bool))
+    pts = np.array([o.point for o in t.options])
+    ii = np.clip((pts[:, 0] / (w / nx)).astype(int), 0, nx - 1)
+    jj = np.clip((pts[:, 1] / (h / ny)).astype(int), 0, ny - 1)
+    seeds = np.zeros_like(blocked)
+    seeds[jj, ii] = True
+    # a start on a zone's edge may sit in a cell marked blocked: its neighbours' components count
+    ids = np.unique(lab[binary_dilation(seeds, iterations=2)])
+    comp = np.isin(lab, ids[ids > 0])
+    g = problem.grid
+    gy, gx = g.shape
+    ci = np.minimum(((np.arange(gx) + 0.5) * (nx / gx)).astype(int), nx - 1)
+    cj = np.minimum(((np.arange(gy) + 0.5) * (ny / gy)).astype(int), ny - 1)
+    reach = comp[np.ix_(cj, ci)]
+    free = ~blocked[np.ix_(cj, ci)]
+    own = float(g[free].sum())
+    share = float(g[reach].sum() / own) if own > 0 else 0.0
+    problem.reachable[t.name] = share
+    if share < MIN_REACHABLE_MASS:
+        edge = binary_dilation(comp, iterations=2) & blocked
+        rows, cols = np.nonzero(edge)
+        probe = np.stack([(cols + 0.5) * (w / nx), (rows + 0.5) * (h / ny)], axis=1)[:: max(1, len(rows) // 500)]
+        names = [z.name for z in t.zones if len(probe) and z.contains(probe, tol=0.0).any()]
+        names = names or [z.name for z in t.zones]
+        raise ZoneInfeasibleError(
+            f"type '{t.name}' can reach only {100 * share:.1f}% of the information open to it from its starts: "
+            f"no-go zone(s) {', '.join(names)} cut it off; give it starts on the other side or open a passage",
+            zone=", ".join(names),
+            type_name=t.name,
+        )
 
 
 def check_starts(problem: Problem, starts: Array) -> None:
@@ -281,3 +477,11 @@ def check_starts(problem: Problem, starts: Array) -> None:
                 f"starts[{i}] = {starts[i].tolist()} is not an allowed start for type '{t.name}': "
                 "use one of its start_candidates or a point inside one of its start_regions"
             )
+        for z in t.zones:
+            if z.contains(starts[i][None], tol)[0]:
+                raise ZoneInfeasibleError(
+                    f"starts[{i}] = {starts[i].tolist()} lies inside no-go zone '{z.name}', closed to type "
+                    f"'{t.name}': move it out of the zone",
+                    zone=z.name,
+                    type_name=t.name,
+                )

@@ -55,6 +55,15 @@ class Trajectory:
         Positions in domain units at times ``t * dt`` seconds, the start first.
     start_ref : dict
         Where the start came from: ``{"kind": "candidate" | "region" | "domain" | "fixed", "index": i}``.
+    active_steps : int
+        Samples the robot is active for (its type's ``endurance_s``; all of them without one). Later
+        samples repeat the last active position and detect nothing.
+    end_to_start : float
+        Distance from the last active sample to the start (domain units).
+    return_to_start : bool
+        Whether the type must end within one step of its start.
+    zones_checked : list of str
+        Names of the no-go zones closed to the robot's type, each checked on the final path.
     """
 
     type_name: str
@@ -62,6 +71,16 @@ class Trajectory:
     robot: int
     positions: Array
     start_ref: dict[str, Any]
+    active_steps: int = 0
+    end_to_start: float = 0.0
+    return_to_start: bool = False
+    zones_checked: list[str] = field(default_factory=list)
+
+    @property
+    def active_positions(self) -> Array:
+        """The active samples ``(active_steps, 2)``."""
+        n = self.active_steps or len(self.positions)
+        return self.positions[:n]
 
 
 @dataclass
@@ -75,7 +94,10 @@ class PlanResult:
     terms) at the final paths: ``E x W x H`` for ``ergodic``, the detection model's expected time to
     detect over the horizon plus ``ergodic_weight x E x W x H`` for ``detection``; ``objective_terms``
     its parts by name (``ergodic``, ``detection``). ``n_coefficients`` is the K the run used (resolved
-    when the problem said ``"auto"``).
+    when the problem said ``"auto"``). ``no_go`` reports the no-go zones (empty without any): ``zones``
+    (name and the types each is closed to), ``dropped_mass`` (share of the information map inside zones
+    closed to every type, left out of the objective), ``reachable_mass`` (per type with zones, the share of
+    the information open to it that its starts can reach).
     """
 
     method: str
@@ -98,6 +120,7 @@ class PlanResult:
     objective_value: float = math.nan
     objective_terms: dict[str, float] = field(default_factory=dict)
     n_coefficients: int = 0
+    no_go: dict[str, Any] = field(default_factory=dict)
 
     @property
     def ergodic_metric_normalized(self) -> float:
@@ -145,9 +168,14 @@ class PlanResult:
                     "index": t.index,
                     "robot": t.robot,
                     "start_ref": t.start_ref,
+                    "active_steps": t.active_steps,
+                    "end_to_start": round(t.end_to_start, 9),
+                    "return_to_start": t.return_to_start,
+                    "zones_checked": list(t.zones_checked),
                     "positions": np.round(t.positions, 9).tolist(),
                 }
                 for t in self.trajectories
             ],
             "times_s": np.round(self.times_s, 9).tolist(),
+            "no_go": self.no_go,
         }

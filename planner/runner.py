@@ -25,9 +25,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from planner.checks import problem_objective, score_paths
+from planner.checks import constraint_terms, problem_objective, score_paths
 from planner.lawnmower import sweep_paths, tour_paths
-from planner.objective import BoundaryTerm, ErgodicTerm, Objective, PrefixErgodicTerm, Term
+from planner.objective import BoundaryTerm, ErgodicTerm, Objective, PrefixErgodicTerm, ReturnTerm, Term, ZoneTerm
 from planner.problem import Problem
 from planner.result import PlanProgress
 from planner.starts import Seat
@@ -257,6 +257,7 @@ class Runner:
         ]
         if self.any_diff_drive:
             terms.append((1.0, BoundaryTerm(p.basis.width, p.basis.height, self.opts.boundary_weight)))
+        terms.extend(constraint_terms(p))
         return Objective(terms)
 
     def groups(self, seats: list[Seat], refine: bool = False) -> list[Group]:
@@ -319,7 +320,7 @@ class Runner:
                 else:
                     links.append(None)
             starts = np.array([s.point for s in by_type[ti]], dtype=np.float64)
-            blocks.append(Block(ti, t.motion, t.step, t.curvature, starts, links))
+            blocks.append(Block(ti, t.motion, t.step, t.curvature, starts, links, t.active))
         return Job(group, blocks, start_vars, by_type)
 
     def _program(self, job: Job, factor: int, objective: Objective | None = None) -> Program:
@@ -512,21 +513,50 @@ class Runner:
         return winner
 
     def finish(self, sol: Solution) -> Solution:
-        """Raise the diff-drive domain penalty until every sample is inside the domain (up to 4 times)."""
+        """Raise the constraint penalties until they hold (up to 4 times each round): the diff-drive domain
+        penalty until every sample is inside the domain, the zone penalty until every sample of a closed type
+        is clear of its zones by half the margin, the return penalty until every returning robot ends within
+        a step of its start.
+        """
         prog = sol.program
-        boundary = prog.objective.term("boundary")
         x = sol.x
         res = sol.result
         for _ in range(4):
-            if boundary is None or prog.max_violation(x) <= 0:
+            raised = False
+            for name, bad in self.violations(prog, x).items():
+                term = prog.objective.term(name)
+                if bad and isinstance(term, BoundaryTerm | ZoneTerm | ReturnTerm):
+                    term.weight *= 10
+                    raised = True
+            if not raised:
                 break
-            assert isinstance(boundary, BoundaryTerm)
-            boundary.weight *= 10
             res = prog.optimize(x, max(20, self.opts.max_iterations // 4))
             x = res.x
             if res.nonfinite:
                 self.nonfinite = True
         return Solution(prog, x, sol.seats, sol.objective, res, sol.initial)
+
+    def violations(self, prog: Program, x: Array) -> dict[str, bool]:
+        """Which constraint terms of a program are violated at ``x`` (the program's own level)."""
+        out = {"boundary": prog.max_violation(x) > 0}
+        zone = prog.objective.term("no_go")
+        ret = prog.objective.term("return")
+        if zone is None and ret is None:
+            return out
+        rolled = prog.rollout(x)
+        bad_zone = False
+        bad_ret = False
+        for bi, (b, pos) in enumerate(zip(prog.blocks, rolled, strict=True)):
+            if isinstance(zone, ZoneTerm) and b.type_index in zone.fields:
+                d, _ = zone.fields[b.type_index].sample(pos.reshape(2, -1).T)
+                bad_zone |= bool(np.any(d < 0.5 * zone.margins[b.type_index]))
+            if isinstance(ret, ReturnTerm) and b.type_index in ret.tol:
+                e = prog.level.active_samples(bi) - 1
+                dist = np.linalg.norm(pos[:, :, e] - pos[:, :, 0], axis=0)
+                bad_ret |= bool(np.any(dist > 2.0 * ret.tol[b.type_index]))
+        out["no_go"] = bad_zone
+        out["return"] = bad_ret
+        return out
 
     # ---- results ----------------------------------------------------------------------------------
     def positions(self, sols: Sequence[Solution]) -> dict[int, tuple[Array, Array]]:

@@ -52,17 +52,20 @@ def n_steps(horizon_steps: int, factor: int) -> int:
 # --------------------------------------------------------------------------------------------------
 
 
-def integrator_rollout(r: Array, d: float, start: Array) -> tuple[Array, Array]:
+def integrator_rollout(r: Array, d: float | Array, start: Array) -> tuple[Array, Array]:
     """Positions ``(2, n, M+1)`` of integrator robots from ``r`` ``(2, n, M)``; returns ``(pos, 1/q)``.
 
-    ``start`` is ``(n, 2)``; axis 0 of ``pos`` and ``r`` is (x, y).
+    ``start`` is ``(n, 2)``; axis 0 of ``pos`` and ``r`` is (x, y). ``d`` is the largest step, a scalar or
+    one per step ``(M,)`` (zero after an endurance limit: the robot holds its position).
     """
     inv_q = 1.0 / np.sqrt(1.0 + r[0] * r[0] + r[1] * r[1])
     pos = np.empty((2, r.shape[1], r.shape[2] + 1))
+    scalar = np.ndim(d) == 0
     for a in range(2):
         pos[a, :, 0] = start[:, a]
-        np.cumsum(r[a] * inv_q, axis=1, out=pos[a, :, 1:])
-        pos[a, :, 1:] *= d
+        np.cumsum(r[a] * inv_q if scalar else r[a] * inv_q * d, axis=1, out=pos[a, :, 1:])
+        if scalar:
+            pos[a, :, 1:] *= d
         pos[a, :, 1:] += start[:, a, None]
     return pos, inv_q
 
@@ -74,7 +77,7 @@ def _tail_sums(g: Array) -> tuple[Array, Array]:
     return out, total
 
 
-def integrator_backward(g: Array, r: Array, inv_q: Array, d: float) -> tuple[Array, Array]:
+def integrator_backward(g: Array, r: Array, inv_q: Array, d: float | Array) -> tuple[Array, Array]:
     """Gradients w.r.t. ``r`` ``(2, n, M)`` and the starts ``(n, 2)``, from ``g = dE/dpos`` ``(2, n, M+1)``."""
     G, total = _tail_sums(g)
     rg = (r[0] * G[0] + r[1] * G[1]) * inv_q * inv_q
@@ -82,7 +85,7 @@ def integrator_backward(g: Array, r: Array, inv_q: Array, d: float) -> tuple[Arr
     return dr, total.T
 
 
-def diffdrive_rollout(p: Array, d: float, kappa: float, start: Array) -> tuple[Array, tuple[Array, ...]]:
+def diffdrive_rollout(p: Array, d: float | Array, kappa: float, start: Array) -> tuple[Array, tuple[Array, ...]]:
     """Positions ``(2, n, M+1)`` of diff-drive robots from ``p = [theta0, a_1..a_M, b_1..b_M]`` ``(n, 1+2M)``."""
     n, width = p.shape
     m = (width - 1) // 2
@@ -103,7 +106,7 @@ def diffdrive_rollout(p: Array, d: float, kappa: float, start: Array) -> tuple[A
     return pos, (sig, v, tb, ct, st)
 
 
-def diffdrive_backward(g: Array, cache: tuple[Array, ...], d: float, kappa: float) -> tuple[Array, Array]:
+def diffdrive_backward(g: Array, cache: tuple[Array, ...], d: float | Array, kappa: float) -> tuple[Array, Array]:
     """Gradients w.r.t. ``[theta0, a, b]`` and the starts, from ``g = dE/dpos`` ``(2, n, M+1)``."""
     sig, v, tb, ct, st = cache
     G, total = _tail_sums(g)
@@ -139,6 +142,8 @@ class Block:
         Start of each robot (domain units); for robots linked to a start variable, its initial value.
     start_link : list of int or None
         Index of the start variable each robot uses, or None for a fixed start.
+    active : int
+        Fine samples the robots are active for (0: the whole horizon); steps after that have length 0.
     """
 
     type_index: int
@@ -147,6 +152,7 @@ class Block:
     curvature: float
     starts: Array
     start_link: list[int | None] = field(default_factory=list)
+    active: int = 0
 
     @property
     def n(self) -> int:
@@ -258,8 +264,24 @@ class Program:
         self.objective = objective
         self.width = float(width)
         self.height = float(height)
+        # endurance: step s covers fine steps s f .. (s+1) f - 1; its length is scaled by the share of them
+        # before the limit (exactly 0 or 1 at the finest level)
+        self.step_scale: list[Array | None] = []
+        active: list[int] = []
+        for b in blocks:
+            if b.active <= 0 or b.active >= horizon_steps:
+                self.step_scale.append(None)
+                active.append(self.m + 1)
+                continue
+            s = np.clip((b.active - 1) / factor - np.arange(self.m), 0.0, 1.0)
+            self.step_scale.append(s)
+            active.append(min(self.m + 1, math.ceil((b.active - 1) / factor) + 1))
         self.level = Level(
-            factor, self.m, horizon_steps, tuple(BlockLayout(b.type_index, b.motion, b.n) for b in blocks)
+            factor,
+            self.m,
+            horizon_steps,
+            tuple(BlockLayout(b.type_index, b.motion, b.n) for b in blocks),
+            tuple(active),
         )
         self._offsets: list[int] = []
         off = 0
@@ -300,12 +322,18 @@ class Program:
         b = self.blocks[i]
         p = self.block_params(x, i)
         s = self.starts_of(x, i)
-        d = b.step * self.factor
+        d = self.step_length(i)
         if b.motion == "integrator":
             pos, inv_q = integrator_rollout(p, d, s)
             return p, s, pos, (inv_q,)
         pos, cache = diffdrive_rollout(p, d, b.curvature, s)
         return p, s, pos, cache
+
+    def step_length(self, i: int) -> float | Array:
+        """Largest step of block ``i`` at this level: a scalar, or one per step under an endurance limit."""
+        d = self.blocks[i].step * self.factor
+        sc = self.step_scale[i]
+        return d if sc is None else d * sc
 
     def _fold(self, pos: Array) -> tuple[Array, Array]:
         """Folded positions and the fold's slope (+1 or -1 per coordinate)."""
@@ -347,7 +375,7 @@ class Program:
             fold_slope = slopes[i]
             if fold_slope is not None:
                 g = g * fold_slope
-            d = b.step * self.factor
+            d = self.step_length(i)
             if b.motion == "diff_drive":
                 dp, dstart = diffdrive_backward(g, cache_t, d, b.curvature)
             else:

@@ -15,7 +15,9 @@ from service.processes.scene import (
     INFORMATION_MAP_FILE,
     build_job_scene,
     check_scene_inputs,
+    no_go_problem,
     report_message,
+    scene_zones,
 )
 from service.settings import Settings
 
@@ -29,6 +31,11 @@ _METRICS_SCHEMA = {
             "description": "ergodic_metric x width x height (m^2): the same plan's metric on the unit square",
         },
         "coverage": {"type": "object", "description": "planner.evaluate_plan: coverage over time"},
+        "no_go": {
+            "type": "object",
+            "description": "the planner's no-go report: zones, dropped_mass (information closed to every type), "
+            "reachable_mass per type",
+        },
         "prior": {
             "enum": ["damage", "buildings", "uniform"],
             "description": "what the information map was built from: damage classes, unlabelled buildings, uniform",
@@ -75,7 +82,10 @@ def work(ctx: ProcessContext, inputs: PlanSearchInputs) -> dict[str, Any]:
     ctx.check()
     baseline = inputs.options.baseline and inputs.method != "single_random"
     hi = 0.75 if baseline else 0.92
-    result = planner.plan_spec(spec, callback=ctx.planner_callback(0.12, hi, f"planning ({inputs.method})"))
+    try:
+        result = planner.plan_spec(spec, callback=ctx.planner_callback(0.12, hi, f"planning ({inputs.method})"))
+    except planner.errors.ZoneInfeasibleError as exc:
+        raise no_go_problem(exc, scene_zones(inputs)) from exc
     if result.status == "cancelled":
         ctx.check()
         raise StopIteration
@@ -106,6 +116,7 @@ def work(ctx: ProcessContext, inputs: PlanSearchInputs) -> dict[str, Any]:
             "ergodic_metric_single_random": metric_random,
             "ergodic_metric_normalized": float(result.ergodic_metric_normalized),
             "coverage": to_jsonable(coverage),
+            "no_go": to_jsonable(result.no_go),
         },
         "plan": {
             "method": inputs.method,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from typing import TYPE_CHECKING, Any
 
 from pydantic import ValidationError
@@ -14,6 +15,9 @@ from service.settings import Settings
 
 if TYPE_CHECKING:
     from geo import Scene, SceneOptions
+
+_PART = re.compile(r" (\(part \d+\)|#\d+)$")
+"""The suffix :func:`geo.nogo.spec_entries` gives the parts of a multi-part zone."""
 
 INFORMATION_MAP_FILE = "information-map.tif"
 """The information map GeoTIFF every scene job writes into its output directory."""
@@ -131,8 +135,18 @@ def check_scene_inputs(
             raise no_go_problem(exc, no_go) from exc
 
 
+def scene_zones(inputs: SceneInputsBase) -> list[Any]:
+    """The drawn no-go zones of the inputs, parsed (``geo.NoGoZone``; they parsed when the job was accepted)."""
+    import geo
+
+    if inputs.no_go_zones is None:
+        return []
+    return list(geo.parse_no_go_zones(inputs.no_go_zones.model_dump(exclude_none=True)))
+
+
 def no_go_problem(exc: Exception, zones: list[Any] | None = None) -> ServiceError:
-    """The 422 of a no-go feasibility error, with the zones it names as ``errors`` entries.
+    """The 422 of a no-go feasibility error (geo's, or the planner's ``ZoneInfeasibleError``), with the zones
+    it names as ``errors`` entries.
 
     Each entry's ``field`` is ``inputs.no_go_zones.features.<i>`` for a drawn zone, else
     ``inputs.no_go_zones`` / ``inputs.options.obstacles_from_damage`` / ``inputs.options.outside_imagery``.
@@ -141,7 +155,13 @@ def no_go_problem(exc: Exception, zones: list[Any] | None = None) -> ServiceErro
     err = ServiceError(problem.status, problem.type, problem.title, problem.detail)
     index = {z.name: z.index for z in zones or []}
     entries = []
-    for name in getattr(exc, "no_go_zones", ()):
+    names = list(getattr(exc, "no_go_zones", ()))
+    if not names and isinstance(getattr(exc, "zone", None), str):  # the planner's: spec entry names, joined
+        for part in str(getattr(exc, "zone", "")).split(", "):
+            base = _PART.sub("", part)
+            if base and base not in names:
+                names.append(base)
+    for name in names:
         if name in index:
             field = f"inputs.no_go_zones.features.{index[name]}"
         elif name == geo_names.OBSTACLES:
@@ -182,8 +202,7 @@ def build_job_scene(ctx: ProcessContext, inputs: SceneInputsBase, team_names: li
             raise deleted from exc
         raise
     except geo.errors.NoGoZoneError as exc:
-        no_go = inputs.no_go_zones.model_dump(exclude_none=True) if inputs.no_go_zones is not None else None
-        raise no_go_problem(exc, geo.parse_no_go_zones(no_go) if no_go else []) from exc
+        raise no_go_problem(exc, scene_zones(inputs)) from exc
     ctx.progress(0.12, "information map ready")
     scene.write_information_map(ctx.output_dir() / INFORMATION_MAP_FILE)
     return scene

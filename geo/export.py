@@ -41,6 +41,7 @@ import io as _io
 import json
 import xml.etree.ElementTree as ET
 import zipfile
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -48,6 +49,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 import shapely
+from shapely.geometry.polygon import orient
 
 from geo.errors import GeoError
 from geo.layers import PlanLayers, RobotTrack
@@ -263,7 +265,7 @@ def qgc_plans(
                 "plannedHomePosition": [lat0, lon0, 0],
                 "items": items,
             },
-            "geoFence": {"circles": [], "polygons": [], "version": 2},
+            "geoFence": {"circles": [], "polygons": _qgc_fences(layers, r.robot_type), "version": 2},
             "rallyPoints": {"points": [], "version": 2},
             "ergosar": {
                 "robot_type": r.robot_type,
@@ -273,6 +275,30 @@ def qgc_plans(
             },
         }
     return plans
+
+
+def _closes_to(props: Mapping[str, Any], robot_type: str) -> bool:
+    """Whether a no-go feature (``robot_types``: comma-separated names, empty = every type) closes to the type."""
+    types = str(props.get("robot_types") or "")
+    return not types or robot_type in types.split(",")
+
+
+def _qgc_fences(layers: PlanLayers, robot_type: str) -> list[dict[str, Any]]:
+    """Exclusion geofence polygons of the no-go zones closed to ``robot_type`` (``[lat, lon]`` vertices).
+
+    A QGroundControl fence polygon has no holes, so a zone part with holes (allowed ground inside it, e.g.
+    the outside-imagery zone around a whole site) is left out rather than fenced off entirely.
+    """
+    fences: list[dict[str, Any]] = []
+    for f in layers.site.get("no_go_zones", []):
+        if not _closes_to(f.get("properties") or {}, robot_type):
+            continue
+        for part in shapely.get_parts(shapely.geometry.shape(f["geometry"])):
+            if part.geom_type != "Polygon" or part.interiors:
+                continue
+            ring = layers.lonlat(np.asarray(orient(part, 1.0).exterior.coords)[:-1])
+            fences.append({"inclusion": False, "polygon": [[lat, lon] for lon, lat in ring], "version": 1})
+    return fences
 
 
 def qgc_wpl(plan: dict[str, Any]) -> str:

@@ -221,7 +221,8 @@ def real_maps(team: str, n_maps: int, settings: ExperimentSettings) -> list[tupl
     for site in SITES[:n_maps]:
         with tempfile.TemporaryDirectory(prefix="ergosar-site-") as work:
             ortho, damage, extra = site_inputs(site, data_dir(settings), Path(work))
-            opts = geo.SceneOptions(grid=settings.real_grid, **extra)
+            # the paper's protocol has no no-go zones (and rescale_problem knows none): keep the imagery's edge open
+            opts = geo.SceneOptions(grid=settings.real_grid, outside_imagery="allowed", **extra)
             names = ["uav"] if team == "homogeneous" else ["uav", "ugv"]
             zones = _zones(site, team, zones_dir(settings))
             scene = geo.build_scene(ortho, damage=damage, start_zones=zones, team_names=names, options=opts)

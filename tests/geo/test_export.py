@@ -112,7 +112,17 @@ def test_qgc_plans_per_robot_in_a_zip(real_plan: tuple[PlanLayers, dict[str, Any
         line = lines[name.removesuffix(".plan")]
         coords = line["geometry"]["coordinates"]
         assert doc["fileType"] == "Plan" and doc["version"] == 1 and doc["groundStation"] == "ergosar"
-        assert doc["geoFence"] == {"circles": [], "polygons": [], "version": 2}
+        fence = doc["geoFence"]
+        assert fence["version"] == 2 and fence["circles"] == []
+        # the white corners off the imagery are exclusion fences (no holes), and no waypoint is inside one
+        assert fence["polygons"] and all(p["inclusion"] is False and p["version"] == 1 for p in fence["polygons"])
+        to_utm = Transformer.from_crs("EPSG:4326", "EPSG:32615", always_xy=True)
+        for p in fence["polygons"]:
+            lat, lon = np.asarray(p["polygon"]).T
+            core = shapely.Polygon(np.column_stack(to_utm.transform(lon, lat))).buffer(-TOL_M)
+            pts = [it["params"][4:6] for it in doc["mission"]["items"]]
+            xy = np.column_stack(to_utm.transform([q[1] for q in pts], [q[0] for q in pts]))
+            assert not shapely.contains_xy(core, xy[:, 0], xy[:, 1]).any()
         assert doc["rallyPoints"] == {"points": [], "version": 2}
         m = doc["mission"]
         assert m["version"] == 2 and m["firmwareType"] == 12 and m["globalPlanAltitudeMode"] == 1

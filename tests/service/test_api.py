@@ -9,7 +9,9 @@ from pathlib import Path
 from typing import Any
 
 import httpx
+import numpy as np
 import pytest
+from pyproj import Transformer
 from service_testkit import ORTHOPHOTO, Server, base_env, scene_inputs, upload, wait_status, wait_until
 
 pytestmark = pytest.mark.e2e
@@ -316,6 +318,7 @@ def test_the_webodm_orthophoto_planned_with_no_damage(client: httpx.Client, rast
     inputs = scene_inputs(raster["bounds_wgs84"], f"/rasters/{raster['id']}")
     del inputs["damage"]
     inputs["horizon_s"] = 30
+    inputs["team"][0] |= {"return_to_start": True, "endurance_s": 20}  # UAVs: a short battery, back to base
     inputs["options"] |= {"planning_grid": 24, "baseline": False, "nodata_fill_value": 255, "nodata_fill_tolerance": 5}
     r = _execute(client, "plan-search", inputs)
     assert r.status_code == 201, r.text
@@ -327,6 +330,13 @@ def test_the_webodm_orthophoto_planned_with_no_damage(client: httpx.Client, rast
     (zone,) = res["no_go_zones"]["features"]
     assert zone["properties"] == zone["properties"] | {"name": "outside the imagery", "robot_types": None}
     assert len(res["trajectories"]["features"]) == 3
+    for f in res["trajectories"]["features"]:
+        if f["properties"]["robot_type"] != "uav":
+            continue
+        ll = np.asarray(f["geometry"]["coordinates"])
+        xy = np.column_stack(Transformer.from_crs("EPSG:4326", "EPSG:32615", always_xy=True).transform(*ll.T))
+        assert np.allclose(xy[20:], xy[20], atol=0.05)  # after 20 s the UAV has landed and stays
+        assert np.hypot(*(xy[20] - xy[0])) <= 3.0 * 1.0 + 0.5  # within one step (3 m/s x 1 s) of its start
 
 
 def test_a_start_zone_inside_a_no_go_zone_is_422_and_no_job(client: httpx.Client, raster: dict[str, Any]) -> None:

@@ -15,8 +15,10 @@ import pytest
 import rasterio
 import shapely
 from affine import Affine
+from pyproj import Transformer
 
 import geo
+import planner
 from geo.errors import (
     CRSError,
     EmptySceneError,
@@ -29,7 +31,7 @@ from geo.errors import (
 from geo.georef import transform_xy
 from geo.nogo import OBSTACLES, OUTSIDE_IMAGERY, START_CLEARANCE_M, check_start_zones, parse_no_go_zones
 
-from .conftest import MakeTif
+from .conftest import REAL, MakeTif, requires_shared
 
 X0, Y0 = 500000.0, 4000000.0
 UTM = {"type": "name", "properties": {"name": "EPSG:32615"}}
@@ -303,3 +305,89 @@ def test_the_check_before_the_job_sees_the_same_conflicts(site: Path) -> None:
             starts, [], TEAM, raster_crs="EPSG:32615", raster_bounds=bounds, obstacles=obstacles, obstacle_types=["ugv"]
         )
     assert check_start_zones(starts, ll[:0], TEAM, raster_crs="EPSG:32615", raster_bounds=bounds) == []
+
+
+def test_a_real_plan_keeps_out_of_concave_zones_with_holes_exactly() -> None:
+    """The WebODM orthophoto: an L-shaped fire with an unburnt courtyard (a hole) closed to all, a debris
+    field of two parts closed to the UGV. Checked in the mosaic's CRS against the input polygons moved there
+    by pyproj (not through geo), 0.5 m tolerance: no sample inside, no step across."""
+    requires_shared()
+    ortho = REAL / "webodm" / "orthophoto.tif"
+    info = geo.inspect_raster(ortho)
+    left, bottom, right, top = info.bounds
+    wdt, hgt = right - left, top - bottom
+    to_ll = Transformer.from_crs(info.crs, "EPSG:4326", always_xy=True)
+
+    def ring(*fxy: tuple[float, float]) -> list[list[float]]:
+        pts = [(left + fx * wdt, bottom + fy * hgt) for fx, fy in (*fxy, fxy[0])]
+        return [list(to_ll.transform(x, y)) for x, y in pts]
+
+    fire = [
+        ring((0.35, 0.45), (0.65, 0.45), (0.65, 0.6), (0.5, 0.6), (0.5, 0.8), (0.35, 0.8)),
+        ring((0.4, 0.5), (0.45, 0.5), (0.45, 0.55), (0.4, 0.55)),
+    ]
+    debris = [
+        [ring((0.7, 0.6), (0.8, 0.6), (0.8, 0.7), (0.7, 0.7))],
+        [ring((0.55, 0.25), (0.62, 0.25), (0.62, 0.35), (0.55, 0.35))],
+    ]
+    zones = {
+        "type": "FeatureCollection",
+        "features": [
+            {"type": "Feature", "properties": {"name": "fire"}, "geometry": {"type": "Polygon", "coordinates": fire}},
+            {
+                "type": "Feature",
+                "properties": {"name": "debris", "robot_types": ["ugv"]},
+                "geometry": {"type": "MultiPolygon", "coordinates": debris},
+            },
+        ],
+    }
+    starts = {
+        "type": "FeatureCollection",
+        "features": [
+            {
+                "type": "Feature",
+                "properties": {"name": "pad"},
+                "geometry": {
+                    "type": "Polygon",
+                    "coordinates": [ring((0.3, 0.25), (0.4, 0.25), (0.4, 0.35), (0.3, 0.35))],
+                },
+            }
+        ],
+    }
+    scene = geo.build_scene(
+        ortho,
+        start_zones=starts,
+        team_names=TEAM,
+        no_go_zones=zones,
+        options=geo.SceneOptions(grid=32, fill_value=255, fill_tolerance=5),
+    )
+    team = [
+        {"name": "uav", "count": 1, "motion": {"model": "integrator", "max_speed": 3.0}},
+        {"name": "ugv", "count": 1, "motion": {"model": "integrator", "max_speed": 1.5}},
+    ]
+    spec = geo.scene_to_problem(
+        scene, team, method="multi_random", horizon_steps=41, dt=1.0, seed=1, options={"max_iterations": 40}
+    )
+    assert {z.name for z in spec.no_go_zones} == {"fire", "debris (part 1)", "debris (part 2)", OUTSIDE_IMAGERY}
+    result = planner.plan_spec(spec)
+    assert result.success, result.message
+    to_crs = Transformer.from_crs("EPSG:4326", info.crs, always_xy=True)
+
+    def in_crs(geometry: dict[str, Any]) -> Any:
+        return shapely.transform(
+            shapely.geometry.shape(geometry), lambda a: np.column_stack(to_crs.transform(a[:, 0], a[:, 1]))
+        )
+
+    cores = {
+        f["properties"]["name"]: (f["properties"].get("robot_types"), in_crs(f["geometry"]).buffer(-0.5))
+        for f in zones["features"]
+    }
+    assert cores["fire"][1].interiors  # the courtyard is a hole, allowed ground
+    for tr in result.trajectories:
+        xy = scene.georef.domain_to_crs(np.asarray(tr.positions))
+        steps = shapely.linestrings(np.stack([xy[:-1], xy[1:]], axis=1))
+        for name, (types, core) in cores.items():
+            if types is not None and tr.type_name not in types:
+                continue
+            assert not shapely.intersects(core, shapely.points(xy)).any(), f"{tr.type_name} sample in {name}"
+            assert not shapely.intersects(core, steps).any(), f"{tr.type_name} step across {name}"

@@ -535,7 +535,39 @@ def check_start_zones(
     ------
     StartZoneInNoGoZoneError, StartZonesBlockedError
         As :func:`start_areas`.
+    InvalidGeometryError
+        GEOS failed on the zones (a degenerate ring that survived parsing).
     """
+    try:
+        return _check_start_zones(
+            starts,
+            zones,
+            team_names,
+            raster_crs=raster_crs,
+            raster_bounds=raster_bounds,
+            obstacles=obstacles,
+            obstacle_classes=obstacle_classes,
+            obstacle_types=obstacle_types,
+            obstacle_buffer_m=obstacle_buffer_m,
+        )
+    except shapely.errors.GEOSException as exc:
+        raise InvalidGeometryError(
+            "the start zones and no-go zones could not be intersected (a degenerate ring?); redraw them"
+        ) from exc
+
+
+def _check_start_zones(
+    starts: Sequence[Any],
+    zones: Sequence[NoGoZone],
+    team_names: Sequence[str],
+    *,
+    raster_crs: str,
+    raster_bounds: tuple[float, float, float, float],
+    obstacles: Sequence[Any] | npt.NDArray[Any] | None,
+    obstacle_classes: Sequence[str] | npt.NDArray[Any] | None,
+    obstacle_types: Sequence[str],
+    obstacle_buffer_m: float,
+) -> list[dict[str, Any]]:
     import pyproj
 
     from geo.georef import metres_per_unit, utm_crs_for

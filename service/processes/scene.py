@@ -133,6 +133,8 @@ def check_scene_inputs(
             )
         except geo.errors.NoGoZoneError as exc:
             raise no_go_problem(exc, no_go) from exc
+        except geo.errors.GeoError as exc:
+            raise _field_problem(exc, "inputs.no_go_zones") from exc
 
 
 def scene_zones(inputs: SceneInputsBase) -> list[Any]:

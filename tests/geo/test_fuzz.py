@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 
 from geo.damage import read_damage
 from geo.errors import GeoError
+from geo.nogo import parse_no_go_zones
 from geo.zones import parse_start_zones
 
 json_values = st.recursive(
@@ -91,5 +92,20 @@ def test_damage_reader_only_raises_geo_errors(obj: Any) -> None:
 def test_zone_parser_only_raises_geo_errors(obj: Any) -> None:
     try:
         parse_start_zones(obj)
+    except GeoError:
+        pass
+
+
+@settings(max_examples=150, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(st.one_of(json_values, collection))
+@example(
+    {
+        "type": "FeatureCollection",
+        "features": [{"type": "Feature", "geometry": {"type": "Polygon", "coordinates": [[[0.0, 0.0]] * 4]}}],
+    }
+)
+def test_no_go_zone_parser_only_raises_geo_errors(obj: Any) -> None:
+    try:
+        parse_no_go_zones(obj)
     except GeoError:
         pass

@@ -73,6 +73,15 @@ METRICS_SCHEMA: dict[str, Any] = {
         },
         "coverage": {"type": "object", "description": "planner.evaluate_plan: coverage over time"},
         "detection": DETECTION_SCHEMA,
+        "no_go": {
+            "type": "object",
+            "description": "the planner's no-go report: zones, dropped_mass (information closed to every type), "
+            "reachable_mass per type",
+        },
+        "prior": {
+            "enum": ["damage", "buildings", "uniform"],
+            "description": "what the information map was built from: damage classes, unlabelled buildings, uniform",
+        },
         "baselines": {
             "type": "object",
             "description": "single_random (ergodic objective, small budget) and lawnmower (sweep of the 90%-mass "

@@ -16,7 +16,9 @@ from service.processes.scene import (
     INFORMATION_MAP_FILE,
     build_job_scene,
     check_scene_inputs,
+    no_go_problem,
     report_message,
+    scene_zones,
 )
 from service.settings import Settings
 
@@ -30,7 +32,7 @@ def check(inputs: PlanSearchInputs, rasters: RasterLookup, settings: Settings) -
             AgentType.model_validate(entry.to_problem_dict())
         except ValidationError as exc:
             raise invalid_input(exc, f"inputs.team.{i}") from exc
-    check_scene_inputs(inputs, rasters, settings)
+    check_scene_inputs(inputs, rasters, settings, [t.name for t in inputs.team])
 
 
 def work(ctx: ProcessContext, inputs: PlanSearchInputs) -> dict[str, Any]:
@@ -61,7 +63,10 @@ def work(ctx: ProcessContext, inputs: PlanSearchInputs) -> dict[str, Any]:
     baseline = inputs.options.baseline and not (inputs.method == "single_random" and spec.objective == "ergodic")
     hi = 0.75 if baseline else 0.9
     label = f"planning ({inputs.method}, objective {spec.objective})"
-    result = planner.plan_spec(spec, callback=ctx.planner_callback(0.12, hi, label))
+    try:
+        result = planner.plan_spec(spec, callback=ctx.planner_callback(0.12, hi, label))
+    except planner.errors.ZoneInfeasibleError as exc:
+        raise no_go_problem(exc, scene_zones(inputs)) from exc
     if result.status == "cancelled":
         ctx.check()
         raise StopIteration
@@ -84,7 +89,8 @@ def work(ctx: ProcessContext, inputs: PlanSearchInputs) -> dict[str, Any]:
     results: dict[str, Any] = {
         "trajectories": to_jsonable(out["trajectories"]),
         "starts": to_jsonable(out["starts"]),
-        "metrics": to_jsonable(metrics),
+        "no_go_zones": to_jsonable(geo.no_go_feature_collection(scene)),
+        "metrics": to_jsonable({"prior": scene.prior, **metrics, "no_go": result.no_go}),
         "plan": {
             "method": inputs.method,
             "objective": spec.objective,
@@ -117,9 +123,10 @@ def work(ctx: ProcessContext, inputs: PlanSearchInputs) -> dict[str, Any]:
 PLAN_SEARCH: Process[PlanSearchInputs] = Process(
     id="plan-search",
     title="Plan a search",
-    description="Build the information map from an orthomosaic and damage polygons, choose start locations "
-    "inside the allowed zones and plan trajectories for a heterogeneous robot team that detect targets early "
-    "(options.objective 'detection', the default) or spread their effort like the map (objective 'ergodic').",
+    description="Build the information map from an orthomosaic and damage polygons (or buildings, or "
+    "uniform), choose start locations inside the allowed zones and plan trajectories for a heterogeneous "
+    "robot team that keep out of the no-go zones and detect targets early (options.objective 'detection', "
+    "the default) or spread their effort like the map (objective 'ergodic').",
     inputs_model=PlanSearchInputs,
     outputs={
         "trajectories": {
@@ -131,6 +138,12 @@ PLAN_SEARCH: Process[PlanSearchInputs] = Process(
             "title": "Start locations",
             "description": "one Point per robot (same properties)",
             "schema": feature_collection_schema("Point"),
+        },
+        "no_go_zones": {
+            "title": "No-go zones",
+            "description": "one Polygon / MultiPolygon per zone (name, robot_types, source: input, obstacles, "
+            "outside_imagery)",
+            "schema": feature_collection_schema("Polygon"),
         },
         "metrics": {
             "title": "Metrics",

@@ -74,7 +74,10 @@ def test_geojson_is_rfc7946_with_every_layer(real_plan: tuple[PlanLayers, dict[s
     by_layer: dict[str, list[Any]] = {}
     for f in doc["features"]:
         by_layer.setdefault(f["properties"]["layer"], []).append(f)
-    assert {k: len(v) for k, v in by_layer.items()} == {"start_zones": 5, "trajectories": 3, "starts": 3}
+    counts = {k: len(v) for k, v in by_layer.items()}
+    assert counts == {"start_zones": 5, "no_go_zones": 1, "trajectories": 3, "starts": 3}
+    (outside,) = by_layer["no_go_zones"]  # the default zone: the white collar around the octagon
+    assert outside["properties"]["name"] == geo.OUTSIDE_IMAGERY and outside["properties"]["source"] == "outside_imagery"
     for f in by_layer["trajectories"]:
         coords = f["geometry"]["coordinates"]
         assert len(coords) == len(f["properties"]["t_s"]) == 81
@@ -87,7 +90,7 @@ def test_geojson_is_rfc7946_with_every_layer(real_plan: tuple[PlanLayers, dict[s
             ring = f["geometry"]["coordinates"][0]
             assert shapely.LinearRing(ring).is_ccw  # RFC 7946 right-hand rule
     # the same collections one by one
-    assert [len(layers.collection(n)["features"]) for n in ("trajectories", "starts", "no_go_zones")] == [3, 3, 0]
+    assert [len(layers.collection(n)["features"]) for n in ("trajectories", "starts", "no_go_zones")] == [3, 3, 1]
 
 
 def _ground_track_m(coords: list[list[float]]) -> np.ndarray:
@@ -109,7 +112,17 @@ def test_qgc_plans_per_robot_in_a_zip(real_plan: tuple[PlanLayers, dict[str, Any
         line = lines[name.removesuffix(".plan")]
         coords = line["geometry"]["coordinates"]
         assert doc["fileType"] == "Plan" and doc["version"] == 1 and doc["groundStation"] == "ergosar"
-        assert doc["geoFence"] == {"circles": [], "polygons": [], "version": 2}
+        fence = doc["geoFence"]
+        assert fence["version"] == 2 and fence["circles"] == []
+        # the white corners off the imagery are exclusion fences (no holes), and no waypoint is inside one
+        assert fence["polygons"] and all(p["inclusion"] is False and p["version"] == 1 for p in fence["polygons"])
+        to_utm = Transformer.from_crs("EPSG:4326", "EPSG:32615", always_xy=True)
+        for p in fence["polygons"]:
+            lat, lon = np.asarray(p["polygon"]).T
+            core = shapely.Polygon(np.column_stack(to_utm.transform(lon, lat))).buffer(-TOL_M)
+            pts = [it["params"][4:6] for it in doc["mission"]["items"]]
+            xy = np.column_stack(to_utm.transform([q[1] for q in pts], [q[0] for q in pts]))
+            assert not shapely.contains_xy(core, xy[:, 0], xy[:, 1]).any()
         assert doc["rallyPoints"] == {"points": [], "version": 2}
         m = doc["mission"]
         assert m["version"] == 2 and m["firmwareType"] == 12 and m["globalPlanAltitudeMode"] == 1
@@ -212,7 +225,7 @@ def test_geopackage_layers_in_the_mosaic_crs(real_plan: tuple[PlanLayers, dict[s
         "trajectories": 3,
         "starts": 3,
         "start_zones": 5,
-        "no_go_zones": 0,
+        "no_go_zones": 1,
         "damage": 0,
         "information_map_footprint": 1,
     }

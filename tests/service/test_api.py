@@ -9,7 +9,9 @@ from pathlib import Path
 from typing import Any
 
 import httpx
+import numpy as np
 import pytest
+from pyproj import Transformer
 from service_testkit import ORTHOPHOTO, Server, base_env, scene_inputs, upload, wait_status, wait_until
 
 pytestmark = pytest.mark.e2e
@@ -121,7 +123,15 @@ def test_unknown_things_are_ogc_problems(client: httpx.Client) -> None:
         (lambda i: i.update(orthomosaic={"href": "file:///etc/passwd"}), "inputs.orthomosaic.href"),
         (lambda i: i.update(surprise=1), "inputs.surprise"),
         (lambda i: i.update(damage={"type": "Topology"}), "inputs.damage"),
-        (lambda i: i["damage"].update(features=[]), "inputs.damage"),
+        (
+            lambda i: i.update(
+                no_go_zones={
+                    "type": "FeatureCollection",
+                    "features": [{"type": "Feature", "geometry": {"type": "Point", "coordinates": [0, 0]}}],
+                }
+            ),
+            "inputs.no_go_zones.features.0.geometry",
+        ),
     ],
 )
 def test_invalid_inputs_are_422_naming_the_field(
@@ -301,3 +311,46 @@ def test_raster_deleted_before_the_job_ran(client: httpx.Client) -> None:
     done = wait_status(client, job["jobID"], {"failed", "successful"}, 30)
     assert done["status"] == "failed" and done["error"]["status"] == 422, done
     assert done["error"]["type"].endswith("no-such-raster")
+
+
+def test_the_webodm_orthophoto_planned_with_no_damage(client: httpx.Client, raster: dict[str, Any]) -> None:
+    """The first sortie: imagery, start zones and a team, no damage labels yet (a uniform prior)."""
+    inputs = scene_inputs(raster["bounds_wgs84"], f"/rasters/{raster['id']}")
+    del inputs["damage"]
+    inputs["horizon_s"] = 30
+    inputs["team"][0] |= {"return_to_start": True, "endurance_s": 20}  # UAVs: a short battery, back to base
+    inputs["options"] |= {"planning_grid": 24, "baseline": False, "nodata_fill_value": 255, "nodata_fill_tolerance": 5}
+    r = _execute(client, "plan-search", inputs)
+    assert r.status_code == 201, r.text
+    done = wait_status(client, r.json()["jobID"], {"successful", "failed"}, 120)
+    assert done["status"] == "successful", done
+    assert "uniform information over the footprint" in done["message"]
+    res = client.get(f"/jobs/{done['jobID']}/results").json()
+    assert res["metrics"]["prior"] == "uniform" and res["report"]["damage"] is None
+    (zone,) = res["no_go_zones"]["features"]
+    assert zone["properties"] == zone["properties"] | {"name": "outside the imagery", "robot_types": None}
+    assert len(res["trajectories"]["features"]) == 3
+    for f in res["trajectories"]["features"]:
+        if f["properties"]["robot_type"] != "uav":
+            continue
+        ll = np.asarray(f["geometry"]["coordinates"])
+        xy = np.column_stack(Transformer.from_crs("EPSG:4326", "EPSG:32615", always_xy=True).transform(*ll.T))
+        assert np.allclose(xy[20:], xy[20], atol=0.05)  # after 20 s the UAV has landed and stays
+        assert np.hypot(*(xy[20] - xy[0])) <= 3.0 * 1.0 + 0.5  # within one step (3 m/s x 1 s) of its start
+
+
+def test_a_start_zone_inside_a_no_go_zone_is_422_and_no_job(client: httpx.Client, raster: dict[str, Any]) -> None:
+    inputs = scene_inputs(raster["bounds_wgs84"], f"/rasters/{raster['id']}")
+    zone = inputs["start_zones"]["features"][1]  # the UGV's road, inside a UGV-only zone of the same shape
+    inputs["no_go_zones"] = {
+        "type": "FeatureCollection",
+        "features": [{**zone, "properties": {"name": "flooded road", "robot_types": ["ugv"]}}],
+    }
+    before = client.get("/jobs", params={"limit": 1}).json()["numberMatched"]
+    body = _problem(_execute(client, "plan-search", inputs), 422)
+    assert body["type"] == "urn:ergosar:problem:start-zone-in-no-go-zone"
+    assert "'ugv-road'" in body["detail"] and "'flooded road'" in body["detail"]
+    assert body["errors"] == [
+        {"field": "inputs.no_go_zones.features.0", "message": "no-go zone 'flooded road': " + body["detail"]}
+    ]
+    assert client.get("/jobs", params={"limit": 1}).json()["numberMatched"] == before, "no job was stored"

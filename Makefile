@@ -17,7 +17,7 @@ UV_COMPILE = $(VENV)/bin/uv pip compile --quiet --generate-hashes $(LOCK_TARGET)
 # the build backend (pyproject's [build-system] requires) is locked too: the project installs without isolation
 BUILD_REQUIRES = $(PY) -c "import tomllib; print(*tomllib.load(open('pyproject.toml', 'rb'))['build-system']['requires'], sep='\n')"
 
-.PHONY: viewer-assets install lock lock-upgrade base-image run test test-container test-qgis lint format pytest bench bench-planner bench-geo bench-service bench-experiment fuzz-api openapi clean
+.PHONY: viewer-assets install lock lock-upgrade base-image run test test-container test-qgis lint format pytest bench bench-planner bench-geo bench-service bench-faults bench-experiment fuzz-api openapi clean
 
 install: $(VENV)/.installed
 
@@ -112,6 +112,12 @@ bench-geo: install
 bench-service: install
 	mkdir -p bench-results
 	$(PY) benchmarks/bench_service.py --out bench-results/service.md
+
+# faults under load in both modes (~5 min): 500 submissions from 32 clients while workers, the API, a private
+# PostgreSQL and a private Redis are killed or restarted; writes the section faults of docs/benchmarks.md
+bench-faults: install
+	mkdir -p bench-results
+	$(PY) benchmarks/bench_faults.py --out bench-results/faults.md
 
 bench-experiment: install
 	mkdir -p bench-results

@@ -3,21 +3,25 @@
 from __future__ import annotations
 
 import logging
+import time
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
-from fastapi import FastAPI
+import sqlalchemy as sa
+from fastapi import FastAPI, Request
 from fastapi.middleware.cors import CORSMiddleware
+from fastapi.responses import JSONResponse
 from fastapi.routing import APIRoute
 from fastapi.staticfiles import StaticFiles
 
 import geo
 from service.api import core, jobs, processes, rasters, results, views
-from service.api.handlers import BodyLimitMiddleware, add_exception_handlers
+from service.api.handlers import BodyLimitMiddleware, add_exception_handlers, problem_response
 from service.api.openapi import install as install_openapi
 from service.api.viewer import STATIC_DIR, missing_assets
 from service.jobs.artifacts import ArtifactStore
 from service.jobs.store import JobStore
+from service.problems import STORE_UNAVAILABLE, Problem, storage_full, storage_full_problem
 from service.settings import Settings, get_settings
 from service.workers import make_dispatcher
 
@@ -29,6 +33,42 @@ API_VERSION = "1.0.0"
 def operation_id(route: APIRoute) -> str:
     """Return a route's stable OpenAPI operation id: its ``name`` (``list_jobs``, ``execute_process`` ...)."""
     return route.name
+
+
+STORE_RETRY_AFTER_S = 5
+"""``Retry-After`` (seconds) of the 503 answered while the job database cannot be reached."""
+STARTUP_WAIT_S = 120.0
+"""How long a starting API waits for its database (started together, or restarting) before giving up."""
+
+
+async def _store_unavailable(request: Request, exc: Exception) -> JSONResponse:
+    """503 (``Retry-After``) while the job database is unreachable; its disk full is the 507 of a full store."""
+    if storage_full(exc):
+        return problem_response(storage_full_problem(), request.url.path)
+    logger.warning("%s %s: the job database is unreachable (%s)", request.method, request.url.path, exc)
+    problem = Problem(
+        503,
+        STORE_UNAVAILABLE,
+        "Service unavailable",
+        "the job database cannot be reached right now; nothing was changed: retry in a few seconds",
+        headers={"Retry-After": str(STORE_RETRY_AFTER_S)},
+    )
+    return problem_response(problem, request.url.path)
+
+
+def _open_store(settings: Settings) -> JobStore:
+    """Open the job store and create its tables, waiting up to :data:`STARTUP_WAIT_S` for the database."""
+    store = JobStore(settings.sqlalchemy_url, schema=settings.database_schema)
+    deadline = time.monotonic() + STARTUP_WAIT_S
+    while True:
+        try:
+            store.create_tables()
+            return store
+        except (sa.exc.OperationalError, sa.exc.InterfaceError):
+            if time.monotonic() > deadline:
+                raise
+            logger.warning("the job database is not reachable yet; trying again in 1 s")
+            time.sleep(1.0)
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -44,8 +84,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         geo.configure_gdal()
         settings.data_dir.mkdir(parents=True, exist_ok=True)
-        store = JobStore(settings.sqlalchemy_url, schema=settings.database_schema)
-        store.create_tables()
+        store = _open_store(settings)
         artifacts = ArtifactStore(settings.data_dir)
         artifacts.ensure()
         dispatcher = make_dispatcher(settings, store)
@@ -72,6 +111,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     add_exception_handlers(app)
+    app.add_exception_handler(sa.exc.OperationalError, _store_unavailable)
+    app.add_exception_handler(sa.exc.InterfaceError, _store_unavailable)
+    app.add_exception_handler(sa.exc.TimeoutError, _store_unavailable)  # the connection pool is exhausted
     app.include_router(core.public)
     app.include_router(core.protected)
     app.include_router(rasters.router)

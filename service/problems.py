@@ -40,6 +40,7 @@ INTERNAL = _URN + "internal"
 WORKER_LOST = _URN + "worker-lost"
 PLANNING_FAILED = _URN + "planning-failed"
 STORAGE_FULL = _URN + "storage-full"
+STORE_UNAVAILABLE = _URN + "store-unavailable"
 _FULL_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG})
 _FULL_MESSAGES = ("no space left on device", "disk quota exceeded", "database or disk is full")
 

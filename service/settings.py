@@ -64,6 +64,14 @@ class Settings(BaseSettings):
     max_attempts: int = Field(default=3, ge=1, description="runs of one job before it is failed")
     cancel_grace_s: float = Field(default=3.0, gt=0, description="a dismissed job that ignores the flag is killed")
     reaper_interval_s: float = Field(default=2.0, gt=0, description="how often the API looks for stale jobs")
+    redispatch_after_s: float = Field(
+        default=60.0, gt=0, description="distributed: an accepted job untouched this long is sent to the broker again"
+    )
+    store_retry_s: float = Field(
+        default=300.0,
+        ge=0,
+        description="how long a finished job retries writing its outcome while the database is down",
+    )
     idle_poll_s: float = Field(default=1.0, gt=0, description="local workers look for work at least this often")
     enable_test_processes: bool = Field(default=False, description="expose the internal 'sleep' process")
 

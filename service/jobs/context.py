@@ -25,6 +25,25 @@ if TYPE_CHECKING:
 logger = logging.getLogger("ergosar.jobs")
 
 
+def _normal_priority_for_this_thread() -> None:
+    """Run the calling thread (the heartbeat) under the normal policy and niceness, not the worker's low one.
+
+    Worker processes run under ``SCHED_IDLE`` so that the API preempts planning; a heartbeat under that
+    policy can wait seconds for a core on a loaded machine and its job would be judged abandoned and run
+    again. Linux sets both per thread. Best effort: without the right to raise it the thread stays low.
+    """
+    if not hasattr(os, "sched_setscheduler"):  # pragma: no cover - not Linux
+        return
+    tid = threading.get_native_id()
+    try:
+        if os.sched_getscheduler(tid) != os.SCHED_OTHER:
+            os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
+        if os.getpriority(os.PRIO_PROCESS, tid) > 0:
+            os.setpriority(os.PRIO_PROCESS, tid, 0)
+    except OSError:  # pragma: no cover - not permitted
+        logger.debug("the heartbeat thread keeps the worker's low priority")
+
+
 class JobCancelledError(Exception):
     """The job was dismissed, taken over, or the worker is shutting down."""
 
@@ -140,6 +159,7 @@ class JobContext:
         self._thread.join(timeout=5)
 
     def _beat_loop(self) -> None:
+        _normal_priority_for_this_thread()
         interval = self.settings.heartbeat_interval_s
         tick = min(0.25, interval)
         last = 0.0

@@ -9,6 +9,11 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
+from collections.abc import Callable
+from typing import TypeVar
+
+import sqlalchemy as sa
 
 from service.jobs.artifacts import ArtifactStore
 from service.jobs.context import JobCancelledError, JobContext, worker_name
@@ -18,6 +23,27 @@ from service.processes import get_process
 from service.settings import Settings
 
 logger = logging.getLogger("ergosar.jobs")
+T = TypeVar("T")
+
+
+def _persist(write: Callable[[], T], job_id: str, retry_s: float) -> T:
+    """Run a store call (the final write: complete, fail, release), retrying while the database is unreachable.
+
+    The work is done and would be lost (the job rerun) if its outcome could not be written: while the
+    database restarts, keep trying for ``retry_s`` seconds. Nobody takes the job over meanwhile, because the
+    store judges no heartbeat stale until the database has been back for ``stale_after_s``.
+    """
+    deadline = time.monotonic() + retry_s
+    delay = 0.2
+    while True:
+        try:
+            return write()
+        except (sa.exc.OperationalError, sa.exc.InterfaceError):
+            if time.monotonic() >= deadline:
+                raise
+            logger.warning("job %s: the database is unreachable; writing its outcome again in %.1f s", job_id, delay)
+            time.sleep(delay)
+            delay = min(2 * delay, 2.0)
 
 
 def run_job(
@@ -57,7 +83,7 @@ def run_job(
             if lease is None:
                 logger.info("job %s is not runnable (done, dismissed or running elsewhere)", job_id)
                 return None
-        job = store.get_job(job_id)
+        job = _persist(lambda: store.get_job(job_id), job_id, settings.store_retry_s)
         if job is None:  # pragma: no cover - deleted under our feet
             return None
         artifacts = ArtifactStore(settings.data_dir)
@@ -70,7 +96,11 @@ def run_job(
         except (JobCancelledError, StopIteration):
             ctx.stop()
             if ctx.shutdown.is_set() and not ctx.lost.is_set():
-                store.release(job_id, lease, message="the worker stopped; queued to run again")
+                _persist(
+                    lambda: store.release(job_id, lease, message="the worker stopped; queued to run again"),
+                    job_id,
+                    settings.store_retry_s,
+                )
                 return "accepted"
             logger.info("job %s stopped after its dismissal", job_id)
             return "dismissed"
@@ -83,11 +113,12 @@ def run_job(
                 logger.info("job %s failed: %s", job_id, problem.detail)
             if problem.type == STORAGE_FULL:  # what was written is partial: give the space back
                 artifacts.delete_job(job_id)
-            store.fail(job_id, lease, problem.to_dict(f"/jobs/{job_id}"), message=problem.detail)
+            error = problem.to_dict(f"/jobs/{job_id}")
+            _persist(lambda: store.fail(job_id, lease, error, message=problem.detail), job_id, settings.store_retry_s)
             return "failed"
         ctx.stop()
         message = str(results.pop("_message", "") or "done")
-        if store.complete(job_id, lease, results, message=message):
+        if _persist(lambda: store.complete(job_id, lease, results, message=message), job_id, settings.store_retry_s):
             return "successful"
         logger.info("job %s finished but its lease was lost; result discarded", job_id)
         return None

@@ -9,6 +9,12 @@ must first *claim* the job, which succeeds for one worker only and hands it a fr
 write (heartbeat, progress, results) is conditional on that lease and on the job still running. A job whose
 heartbeat has gone stale (its worker died) becomes claimable again, with its attempt counter increased.
 
+A silent heartbeat proves a dead worker only while the database was reachable: after an outage every
+running job looks stale at once, although its worker kept planning and only could not write. So no job is
+judged stale until the database has been up, and this process connected to it, for ``stale_after_s``
+(PostgreSQL's ``pg_postmaster_start_time()``, and the last lost connection seen here); the workers resume
+their heartbeats well within that time, and a job is not run twice because its database restarted.
+
 All times are naive UTC ``datetime`` objects in the database and timezone-aware UTC outside it.
 """
 
@@ -16,6 +22,9 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
+import threading
+import time
 import uuid
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -29,6 +38,8 @@ from sqlalchemy.exc import IntegrityError
 
 from geo import RasterInfo
 from service.problems import IDEMPOTENCY_CONFLICT, WORKER_LOST, ServiceError
+
+logger = logging.getLogger("ergosar.store")
 
 JobStatus = Literal["accepted", "running", "successful", "failed", "dismissed"]
 """A job's status (OGC API - Processes ``statusCode``): the one vocabulary of the store and the API."""
@@ -194,7 +205,8 @@ def make_engine(url: str, *, schema: str | None = None) -> Engine:
     if url.startswith("sqlite"):
         kwargs["connect_args"] = {"timeout": 30, "check_same_thread": False}
     else:
-        kwargs.update(pool_size=10, max_overflow=40, pool_pre_ping=True)
+        # a database that is down must fail a request within seconds (the API answers 503), not hang it
+        kwargs.update(pool_size=10, max_overflow=40, pool_pre_ping=True, connect_args={"connect_timeout": 5})
     engine = sa.create_engine(url, **kwargs)
     if url.startswith("sqlite"):
         event.listen(engine, "connect", _sqlite_pragmas)
@@ -218,6 +230,32 @@ class JobStore:
         self.url = url
         self.schema = schema
         self.engine = make_engine(url, schema=schema)
+        self._lost_at = -1e9  # monotonic time of the last lost connection (never)
+        self._lost_lock = threading.Lock()
+        event.listen(self.engine, "handle_error", self._on_error)
+
+    def _on_error(self, context: Any) -> None:
+        """Remember when a connection to the database was lost or could not be made (``handle_error``)."""
+        if context.is_disconnect or isinstance(context.original_exception, sa.exc.OperationalError):
+            with self._lost_lock:
+                self._lost_at = time.monotonic()
+
+    def _stale_cutoff(self, conn: sa.Connection, now: datetime, stale_after_s: float) -> datetime | None:
+        """The heartbeat time before which a running job counts as abandoned, or None: judge none now.
+
+        None while the database (or this process's connection to it) has been up for less than
+        ``stale_after_s``: the heartbeats that failed during the outage prove nothing about the workers.
+        """
+        with self._lost_lock:
+            lost_at = self._lost_at
+        if time.monotonic() - lost_at < stale_after_s:
+            return None
+        cutoff = now - timedelta(seconds=stale_after_s)
+        if conn.dialect.name == "postgresql":
+            started = conn.execute(sa.select(sa.func.pg_postmaster_start_time())).scalar_one()
+            if started is not None and _aware(started) > cutoff.replace(tzinfo=UTC):  # type: ignore[operator]
+                return None
+        return cutoff
 
     # -- lifecycle --------------------------------------------------------------------------------------
     def create_tables(self) -> None:
@@ -394,6 +432,26 @@ class JobStore:
         with self.engine.connect() as conn:
             return [r[0] for r in conn.execute(stmt)]
 
+    def undispatched(self, *, older_than_s: float, limit: int = 200) -> list[str]:
+        """Return accepted jobs nothing happened to for ``older_than_s`` (oldest first), marking them touched.
+
+        In distributed mode their message may have been lost (a broker restarted without its data, or down
+        when the job was submitted): the caller sends them again; a duplicate is harmless (one claim wins).
+        Each job is returned at most once per ``older_than_s``.
+        """
+        now = utcnow()
+        cutoff = now - timedelta(seconds=older_than_s)
+        old = sa.and_(jobs_table.c.status == ACCEPTED, jobs_table.c.updated < cutoff)
+        stmt = sa.select(jobs_table.c.id).where(old).order_by(jobs_table.c.created).limit(limit)
+        with self.engine.connect() as conn:
+            ids = [r[0] for r in conn.execute(stmt)]
+            touched = []
+            for job_id in ids:
+                res = conn.execute(jobs_table.update().where(jobs_table.c.id == job_id, old).values(updated=now))
+                if res.rowcount == 1:
+                    touched.append(job_id)
+        return touched
+
     def reap_stale(self, *, stale_after_s: float, max_attempts: int) -> list[str]:
         """Make running jobs whose heartbeat is older than ``stale_after_s`` runnable again.
 
@@ -401,9 +459,11 @@ class JobStore:
         ``accepted`` (the caller dispatches them again).
         """
         now = utcnow()
-        cutoff = now - timedelta(seconds=stale_after_s)
-        stale = sa.and_(jobs_table.c.status == RUNNING, jobs_table.c.heartbeat < cutoff)
         with self.engine.connect() as conn:
+            cutoff = self._stale_cutoff(conn, now, stale_after_s)
+            if cutoff is None:
+                return []
+            stale = sa.and_(jobs_table.c.status == RUNNING, jobs_table.c.heartbeat < cutoff)
             self._fail_exhausted(conn, stale, max_attempts, now)
             ids = [r[0] for r in conn.execute(sa.select(jobs_table.c.id).where(stale))]
             requeued = []
@@ -443,7 +503,10 @@ class JobStore:
         )
 
     # -- jobs: worker side ------------------------------------------------------------------------------
-    def _claimable(self, cutoff: datetime, max_attempts: int) -> Any:
+    @staticmethod
+    def _claimable(cutoff: datetime | None, max_attempts: int) -> Any:
+        if cutoff is None:
+            return jobs_table.c.status == ACCEPTED
         return sa.or_(
             jobs_table.c.status == ACCEPTED,
             sa.and_(
@@ -455,12 +518,17 @@ class JobStore:
 
     def claim(self, job_id: str, worker: str, *, stale_after_s: float, max_attempts: int) -> str | None:
         """Try to take a job: returns a new lease, or None when the job is not (or no longer) runnable."""
+        with self.engine.connect() as conn:
+            cutoff = self._stale_cutoff(conn, utcnow(), stale_after_s)
+            return self._claim(conn, job_id, worker, cutoff, max_attempts)
+
+    @staticmethod
+    def _claim(conn: sa.Connection, job_id: str, worker: str, cutoff: datetime | None, max_attempts: int) -> str | None:
         now = utcnow()
-        cutoff = now - timedelta(seconds=stale_after_s)
         lease = str(uuid.uuid4())
         stmt = (
             jobs_table.update()
-            .where(jobs_table.c.id == job_id, self._claimable(cutoff, max_attempts))
+            .where(jobs_table.c.id == job_id, JobStore._claimable(cutoff, max_attempts))
             .values(
                 status=RUNNING,
                 lease=lease,
@@ -472,8 +540,7 @@ class JobStore:
                 message="running",
             )
         )
-        with self.engine.connect() as conn:
-            res = conn.execute(stmt)
+        res = conn.execute(stmt)
         return lease if res.rowcount == 1 else None
 
     def claim_next(self, worker: str, *, stale_after_s: float, max_attempts: int) -> tuple[str, str] | None:
@@ -482,21 +549,21 @@ class JobStore:
         Returns ``(job_id, lease)`` or None when there is nothing to do.
         """
         now = utcnow()
-        cutoff = now - timedelta(seconds=stale_after_s)
-        stale = sa.and_(jobs_table.c.status == RUNNING, jobs_table.c.heartbeat < cutoff)
-        stmt = (
-            sa.select(jobs_table.c.id)
-            .where(self._claimable(cutoff, max_attempts))
-            .order_by(jobs_table.c.created)
-            .limit(8)
-        )
         with self.engine.connect() as conn:
-            self._fail_exhausted(conn, stale, max_attempts, now)
-            ids = [r[0] for r in conn.execute(stmt)]
-        for job_id in ids:
-            lease = self.claim(job_id, worker, stale_after_s=stale_after_s, max_attempts=max_attempts)
-            if lease is not None:
-                return job_id, lease
+            cutoff = self._stale_cutoff(conn, now, stale_after_s)
+            if cutoff is not None:
+                stale = sa.and_(jobs_table.c.status == RUNNING, jobs_table.c.heartbeat < cutoff)
+                self._fail_exhausted(conn, stale, max_attempts, now)
+            stmt = (
+                sa.select(jobs_table.c.id)
+                .where(self._claimable(cutoff, max_attempts))
+                .order_by(jobs_table.c.created)
+                .limit(8)
+            )
+            for job_id in [r[0] for r in conn.execute(stmt)]:
+                lease = self._claim(conn, job_id, worker, cutoff, max_attempts)
+                if lease is not None:
+                    return job_id, lease
         return None
 
     def _owned(self, job_id: str, lease: str) -> Any:

@@ -35,7 +35,12 @@ def make_celery(settings: Settings) -> Celery:
         task_ignore_result=True,
         task_default_queue=settings.celery_queue,
         broker_connection_retry_on_startup=True,
-        broker_transport_options={"visibility_timeout": 6 * 3600},
+        # a lost message (the broker restarted without its data) is sent again from the store: see the reaper
+        broker_transport_options={"visibility_timeout": 6 * 3600, "socket_connect_timeout": 3},
+        # a broker that is down must not hold a submission: the job is stored, the reaper sends it later
+        task_publish_retry_policy={"max_retries": 2, "interval_start": 0, "interval_step": 0.5, "interval_max": 1},
+        # a running job goes on while the broker restarts (its outcome is in the store, not in the broker)
+        worker_cancel_long_running_tasks_on_connection_loss=False,
         worker_hijack_root_logger=False,
         worker_send_task_events=False,
         task_send_sent_event=False,
@@ -86,7 +91,12 @@ class CeleryDispatcher:
 
     def start(self) -> None:
         """Send again every job still accepted (duplicates are harmless) and start the reaper."""
-        for job_id in self.store.pending_job_ids():
+        try:
+            pending = self.store.pending_job_ids()
+        except Exception:  # the database is down: the reaper sends them once it is back
+            logger.warning("could not list the accepted jobs to send them again", exc_info=True)
+            pending = []
+        for job_id in pending:
             self.submit(job_id)
         self._reaper = threading.Thread(target=self._reap_loop, name="ergosar-reaper", daemon=True)
         self._reaper.start()
@@ -100,6 +110,15 @@ class CeleryDispatcher:
                 for job_id in ids:
                     logger.warning("job %s: its worker stopped answering; sending it again", job_id)
                     self.submit(job_id)
+                lost = self.store.undispatched(older_than_s=self.settings.redispatch_after_s)
+                if lost:
+                    logger.warning(
+                        "%d accepted jobs waited %.0f s: sending them again",
+                        len(lost),
+                        self.settings.redispatch_after_s,
+                    )
+                for job_id in lost:
+                    self.submit(job_id)
             except Exception:
                 logger.warning("reaper pass failed", exc_info=True)
 
@@ -111,8 +130,15 @@ class CeleryDispatcher:
         self.app.close()
 
     def submit(self, job_id: str) -> None:
-        """Send the job as a Celery task."""
-        self.app.send_task(TASK_NAME, args=[job_id], queue=self.settings.celery_queue)
+        """Send the job as a Celery task; with the broker down, log it and leave it to the reaper.
+
+        The job is already stored (accepted), so the submission succeeds: the reaper sends every accepted
+        job that waited ``redispatch_after_s`` again.
+        """
+        try:
+            self.app.send_task(TASK_NAME, args=[job_id], queue=self.settings.celery_queue)
+        except Exception:
+            logger.warning("job %s: the broker is unreachable; it will be sent again later", job_id, exc_info=True)
 
     def healthy(self) -> bool:
         """True when the broker answers."""

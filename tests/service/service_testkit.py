@@ -251,3 +251,103 @@ def wait_status(client: httpx.Client, job_id: str, statuses: set[str], timeout: 
 
     result: dict[str, Any] = wait_until(_get, timeout, f"job {job_id} to be {sorted(statuses)}", interval=0.2)
     return result
+
+
+# -- private PostgreSQL and Redis, for the faults that restart them ---------------------------------------
+PG_BIN = Path(os.environ.get("ERGOSAR_PG_BIN", "/usr/lib/postgresql/15/bin"))
+
+
+def _traversable(path: Path) -> None:
+    """Let other users pass through ``path``'s ancestors (search bit only): PostgreSQL refuses to run as root."""
+    for parent in [path, *path.parents]:
+        mode = parent.stat().st_mode
+        if not mode & 0o001:
+            parent.chmod(mode | 0o001)
+
+
+class PrivatePostgres:
+    """A PostgreSQL cluster of its own (data directory under ``root``, a free loopback port), restartable.
+
+    Runs as the ``postgres`` user when started as root. The machine's own PostgreSQL is never touched.
+    """
+
+    def __init__(self, root: Path, user: str = "postgres") -> None:
+        self.dir = root / "pg"
+        self.dir.mkdir(parents=True)
+        self.port = free_port()
+        self.user = user if os.geteuid() == 0 else None
+        if self.user is not None:
+            import pwd
+
+            pw = pwd.getpwnam(self.user)
+            os.chown(self.dir, pw.pw_uid, pw.pw_gid)
+            _traversable(self.dir)
+        self._run(
+            [str(PG_BIN / "initdb"), "-D", str(self.dir), "-U", "postgres", "--auth=trust", "--no-sync", "-E", "UTF8"]
+        )
+        with (self.dir / "postgresql.conf").open("a") as fh:
+            fh.write(
+                f"port = {self.port}\nlisten_addresses = '127.0.0.1'\nunix_socket_directories = '{self.dir}'\n"
+                "fsync = off\nsynchronous_commit = off\nfull_page_writes = off\nmax_connections = 200\n"
+            )
+        self.url = f"postgresql://postgres@127.0.0.1:{self.port}/postgres"
+
+    def _run(self, args: list[str]) -> None:
+        ids: dict[str, Any] = {"user": self.user, "group": self.user, "extra_groups": []} if self.user else {}
+        proc = subprocess.run(args, capture_output=True, text=True, cwd="/", timeout=120, **ids)
+        if proc.returncode != 0:
+            raise RuntimeError(f"{' '.join(args)} failed: {proc.stdout}\n{proc.stderr}")
+
+    def start(self) -> PrivatePostgres:
+        """Start the server and wait until it accepts connections."""
+        log = self.dir / "server.log"
+        self._run([str(PG_BIN / "pg_ctl"), "-D", str(self.dir), "-l", str(log), "-w", "-t", "60", "start"])
+        return self
+
+    def stop(self, mode: str = "fast") -> None:
+        """Stop the server (``fast``: sessions are ended; ``immediate``: like a crash, recovery at the next start)."""
+        self._run([str(PG_BIN / "pg_ctl"), "-D", str(self.dir), "-m", mode, "-w", "-t", "60", "stop"])
+
+    def running(self) -> bool:
+        return (self.dir / "postmaster.pid").exists()
+
+
+class PrivateRedis:
+    """A ``redis-server`` of its own on a free loopback port, without persistence unless asked, restartable."""
+
+    def __init__(self, root: Path) -> None:
+        self.dir = root / "redis"
+        self.dir.mkdir(parents=True)
+        self.port = free_port()
+        self.url = f"redis://127.0.0.1:{self.port}/0"
+        self.proc: Proc | None = None
+
+    def start(self) -> PrivateRedis:
+        """Start the server (it loads ``dump.rdb`` if a ``stop(save=True)`` left one) and wait for PING."""
+        args = ["redis-server", "--port", str(self.port), "--bind", "127.0.0.1", "--dir", str(self.dir)]
+        args += ["--save", "", "--appendonly", "no"]
+        self.proc = Proc(args, dict(os.environ), self.dir / "redis.log")
+        wait_until(self._ping, 30, "redis to answer PING", interval=0.05)
+        return self
+
+    def _ping(self) -> bool:
+        try:
+            with socket.create_connection(("127.0.0.1", self.port), timeout=1) as s:
+                s.sendall(b"PING\r\n")
+                return s.recv(16).startswith(b"+PONG")
+        except OSError:
+            return False
+
+    def stop(self, save: bool = False) -> None:
+        """Shut the server down; ``save=False`` loses every queued message (as a crash without persistence)."""
+        assert self.proc is not None
+        try:
+            with socket.create_connection(("127.0.0.1", self.port), timeout=2) as s:
+                s.sendall(b"SHUTDOWN SAVE\r\n" if save else b"SHUTDOWN NOSAVE\r\n")
+                s.recv(64)
+        except OSError:
+            pass
+        try:
+            self.proc.popen.wait(timeout=10)
+        finally:
+            self.proc.kill()

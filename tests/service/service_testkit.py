@@ -281,20 +281,26 @@ class PrivatePostgres:
 
             pw = pwd.getpwnam(self.user)
             os.chown(self.dir, pw.pw_uid, pw.pw_gid)
-            _traversable(self.dir)
         self._run(
             [str(PG_BIN / "initdb"), "-D", str(self.dir), "-U", "postgres", "--auth=trust", "--no-sync", "-E", "UTF8"]
         )
         with (self.dir / "postgresql.conf").open("a") as fh:
             fh.write(
                 f"port = {self.port}\nlisten_addresses = '127.0.0.1'\nunix_socket_directories = '{self.dir}'\n"
-                "fsync = off\nsynchronous_commit = off\nfull_page_writes = off\nmax_connections = 200\n"
+                # fsync off is safe against a crash of the server (not of the machine): the page cache keeps the
+                # WAL; synchronous_commit stays on, or a crash would take back transactions already committed
+                "fsync = off\nfull_page_writes = off\nmax_connections = 200\n"
             )
         self.url = f"postgresql://postgres@127.0.0.1:{self.port}/postgres"
 
     def _run(self, args: list[str]) -> None:
         ids: dict[str, Any] = {"user": self.user, "group": self.user, "extra_groups": []} if self.user else {}
-        proc = subprocess.run(args, capture_output=True, text=True, cwd="/", timeout=120, **ids)
+        for _ in range(3):
+            if self.user is not None:  # again each time: every pytest run makes pytest-of-<user> private again
+                _traversable(self.dir.parent)
+            proc = subprocess.run(args, capture_output=True, text=True, cwd="/", timeout=120, **ids)
+            if "Permission denied" not in proc.stderr:
+                break
         if proc.returncode != 0:
             raise RuntimeError(f"{' '.join(args)} failed: {proc.stdout}\n{proc.stderr}")
 

@@ -53,7 +53,9 @@ from service.settings import Settings  # noqa: E402
 
 TERMINAL = {"successful", "failed", "dismissed"}
 TIMINGS = {
-    # a job silent for 4 s is rerun; lost broker messages are sent again after 5 s
+    # a job silent for 4 s is rerun; lost broker messages are sent again after 5 s; a worker idle for 12 s
+    # while jobs wait restarts itself
+    "ERGOSAR_WORKER_STUCK_AFTER_S": "12",
     "ERGOSAR_HEARTBEAT_INTERVAL_S": "0.3",
     "ERGOSAR_STALE_AFTER_S": "4",
     "ERGOSAR_REAPER_INTERVAL_S": "1",

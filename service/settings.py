@@ -67,6 +67,11 @@ class Settings(BaseSettings):
     redispatch_after_s: float = Field(
         default=60.0, gt=0, description="distributed: an accepted job untouched this long is sent to the broker again"
     )
+    worker_stuck_after_s: float = Field(
+        default=120.0,
+        ge=0,
+        description="distributed: a worker idle this long while jobs wait restarts itself (0 = never)",
+    )
     store_retry_s: float = Field(
         default=300.0,
         ge=0,

@@ -432,6 +432,15 @@ class JobStore:
         with self.engine.connect() as conn:
             return [r[0] for r in conn.execute(stmt)]
 
+    def oldest_accepted_age_s(self) -> float:
+        """Seconds the oldest accepted job has waited since it was submitted (0 when none waits)."""
+        stmt = sa.select(sa.func.min(jobs_table.c.created)).where(jobs_table.c.status == ACCEPTED)
+        with self.engine.connect() as conn:
+            oldest = conn.execute(stmt).scalar_one()
+        if oldest is None:
+            return 0.0
+        return max(0.0, float((utcnow() - oldest).total_seconds()))
+
     def undispatched(self, *, older_than_s: float, limit: int = 200) -> list[str]:
         """Return accepted jobs nothing happened to for ``older_than_s`` (oldest first), marking them touched.
 

@@ -9,11 +9,17 @@ job runs to completion once.
 from __future__ import annotations
 
 import logging
+import os
+import signal
+import socket
+import sys
 import threading
+import time
+from pathlib import Path
 from typing import Any
 
 from celery import Celery
-from celery.signals import worker_process_init
+from celery.signals import task_received, worker_process_init, worker_ready
 
 from service.jobs.store import JobStore
 from service.settings import Settings, get_settings
@@ -54,6 +60,16 @@ def make_celery(settings: Settings) -> Celery:
 
         lower_priority(settings.worker_nice, idle=settings.worker_idle)
 
+    watchdog = ConsumerWatchdog(settings)
+
+    @worker_ready.connect(weak=False, dispatch_uid="ergosar-watchdog-start")  # type: ignore[untyped-decorator]  # Celery is untyped
+    def _start_watchdog(**_: Any) -> None:
+        watchdog.start()
+
+    @task_received.connect(weak=False, dispatch_uid="ergosar-watchdog-received")  # type: ignore[untyped-decorator]  # Celery is untyped
+    def _received(**_: Any) -> None:
+        watchdog.received()
+
     @app.task(name=TASK_NAME, bind=True, ignore_result=True)  # type: ignore[untyped-decorator]  # Celery is untyped
     def run_job_task(self: Any, job_id: str) -> str | None:
         # imported when a task runs: the API builds this app only to send tasks
@@ -62,6 +78,84 @@ def make_celery(settings: Settings) -> Celery:
         return run_job(job_id, get_settings(), hard_stop=True)
 
     return app
+
+
+def _children() -> set[int]:
+    """The pids of this process's children (Linux ``/proc``), i.e. the worker's job processes."""
+    pids: set[int] = set()
+    for task in Path("/proc/self/task").glob("*"):
+        try:
+            pids.update(int(p) for p in (task / "children").read_text().split())
+        except OSError:
+            continue
+    return pids
+
+
+class ConsumerWatchdog:
+    """Restart this Celery worker when its broker consumer is stuck (in the worker's main process).
+
+    After the broker restarts, Celery 5's consumer sometimes reconnects but never takes a task again (a
+    known bug of the Redis transport: the worker looks alive and is idle for good). The store tells: if
+    this worker has received no task for ``worker_stuck_after_s`` while none of its job processes runs a
+    job and jobs have waited in the store for that long, the worker ends its idle job processes and
+    replaces itself with a fresh one (``exec`` of the same command line).
+
+    The API sends lost messages again after ``redispatch_after_s``, so ``worker_stuck_after_s`` must be
+    longer than that.
+    """
+
+    def __init__(self, settings: Settings) -> None:
+        self.settings = settings
+        self._last = time.monotonic()
+        self._thread: threading.Thread | None = None
+
+    def received(self) -> None:
+        """A task arrived: the consumer works."""
+        self._last = time.monotonic()
+
+    def start(self) -> None:
+        """Start the watchdog thread (once, when the worker is ready)."""
+        if self._thread is None and self.settings.worker_stuck_after_s > 0:
+            self._last = time.monotonic()
+            self._thread = threading.Thread(target=self._loop, name="ergosar-watchdog", daemon=True)
+            self._thread.start()
+
+    def stuck(self, store: JobStore) -> bool:
+        """True when the consumer is idle, no job process of this worker runs a job, and jobs wait."""
+        limit = self.settings.worker_stuck_after_s
+        if time.monotonic() - self._last < limit:
+            return False
+        if store.oldest_accepted_age_s() < limit:
+            return False
+        host, mine = socket.gethostname(), _children()
+        running, _ = store.list_jobs(statuses=["running"], limit=1000)
+        for job in running:
+            if job.worker and job.worker.rsplit(":", 1)[0] == host and int(job.worker.rsplit(":", 1)[1]) in mine:
+                return False
+        return True
+
+    def _loop(self) -> None:
+        store = JobStore(self.settings.sqlalchemy_url, schema=self.settings.database_schema)
+        period = max(1.0, min(10.0, self.settings.worker_stuck_after_s / 4))
+        while True:
+            time.sleep(period)
+            try:
+                if not self.stuck(store):
+                    continue
+            except Exception:  # the database is down: nothing to judge by
+                continue
+            logger.error(
+                "this worker received no task for %.0f s while jobs wait: its broker consumer is stuck; "
+                "starting a fresh worker",
+                time.monotonic() - self._last,
+            )
+            for pid in _children():
+                try:
+                    os.kill(pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+            logging.shutdown()
+            os.execv(sys.executable, sys.orig_argv)
 
 
 class CeleryDispatcher:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -167,6 +168,7 @@ def test_postgresql_and_redis_restarted_during_a_run(tmp_path: Path) -> None:
             "ERGOSAR_BROKER_URL": redis.url,
             "ERGOSAR_STALE_AFTER_S": "2",
             "ERGOSAR_REDISPATCH_AFTER_S": "2",
+            "ERGOSAR_WORKER_STUCK_AFTER_S": "6",
         }
     )
     srv = Server(env, tmp_path)
@@ -220,3 +222,25 @@ def test_postgresql_and_redis_restarted_during_a_run(tmp_path: Path) -> None:
         redis.stop()
         if pg.running():
             pg.stop()
+
+
+def test_the_heartbeat_thread_of_a_low_priority_worker_runs_at_normal_priority() -> None:
+    """A worker runs under SCHED_IDLE and niced; its heartbeat must not wait for idle cores to beat."""
+    script = """
+import os, threading
+os.nice(10)
+os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+from service.jobs.context import _normal_priority_for_this_thread
+seen = []
+def beat():
+    _normal_priority_for_this_thread()
+    tid = threading.get_native_id()
+    seen.append((os.sched_getscheduler(tid), os.getpriority(os.PRIO_PROCESS, tid)))
+t = threading.Thread(target=beat)
+t.start()
+t.join()
+idle = os.sched_getscheduler(0) == os.SCHED_IDLE
+print(seen[0][0] == os.SCHED_OTHER, seen[0][1], idle, os.getpriority(os.PRIO_PROCESS, 0))
+"""
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60, check=True)
+    assert out.stdout.split() == ["True", "0", "True", "10"], out

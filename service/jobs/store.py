@@ -236,7 +236,7 @@ class JobStore:
 
     def _on_error(self, context: Any) -> None:
         """Remember when a connection to the database was lost or could not be made (``handle_error``)."""
-        if context.is_disconnect or isinstance(context.original_exception, sa.exc.OperationalError):
+        if context.is_disconnect or isinstance(context.sqlalchemy_exception, sa.exc.OperationalError):
             with self._lost_lock:
                 self._lost_at = time.monotonic()
 

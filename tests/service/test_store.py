@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+import time
 import uuid
 from collections.abc import Iterator
 from pathlib import Path
@@ -78,9 +79,9 @@ def test_concurrent_idempotent_creates_make_one_job(store: JobStore) -> None:
 
 def test_claim_is_exclusive_and_completion_needs_the_lease(store: JobStore) -> None:
     job, _ = store.create_job("sleep", {}, owner="")
-    lease = store.claim(job.id, "w1", stale_after_s=30, max_attempts=3)
+    lease = store.claim(job.id, "w1", stale_after_s=5, max_attempts=3)
     assert lease is not None
-    assert store.claim(job.id, "w2", stale_after_s=30, max_attempts=3) is None
+    assert store.claim(job.id, "w2", stale_after_s=5, max_attempts=3) is None
     assert store.beat(job.id, lease, progress=40, message="half")
     assert not store.complete(job.id, "not-the-lease", {"x": 1})
     assert store.complete(job.id, lease, {"x": 1})
@@ -91,10 +92,10 @@ def test_claim_is_exclusive_and_completion_needs_the_lease(store: JobStore) -> N
 
 def test_stale_job_is_claimed_again_and_the_zombie_cannot_finish(store: JobStore) -> None:
     job, _ = store.create_job("sleep", {}, owner="")
-    first = store.claim(job.id, "w1", stale_after_s=30, max_attempts=3)
+    first = store.claim(job.id, "w1", stale_after_s=5, max_attempts=3)
     assert first is not None
     _age_heartbeat(store, job.id, 60)
-    claimed = store.claim_next("w2", stale_after_s=30, max_attempts=3)
+    claimed = store.claim_next("w2", stale_after_s=5, max_attempts=3)
     assert claimed is not None and claimed[0] == job.id
     second = claimed[1]
     assert not store.beat(job.id, first), "the old worker lost its lease"
@@ -107,10 +108,10 @@ def test_stale_job_is_claimed_again_and_the_zombie_cannot_finish(store: JobStore
 def test_reaper_requeues_then_fails_after_max_attempts(store: JobStore) -> None:
     job, _ = store.create_job("sleep", {}, owner="")
     for attempt in range(1, 3):
-        lease = store.claim(job.id, "w", stale_after_s=30, max_attempts=2)
+        lease = store.claim(job.id, "w", stale_after_s=5, max_attempts=2)
         assert lease is not None, attempt
         _age_heartbeat(store, job.id, 60)
-        requeued = store.reap_stale(stale_after_s=30, max_attempts=2)
+        requeued = store.reap_stale(stale_after_s=5, max_attempts=2)
         if attempt == 1:
             assert requeued == [job.id]
             rec = store.get_job(job.id)
@@ -122,7 +123,7 @@ def test_reaper_requeues_then_fails_after_max_attempts(store: JobStore) -> None:
 
 def test_dismiss_takes_the_lease_away(store: JobStore) -> None:
     job, _ = store.create_job("sleep", {}, owner="a")
-    lease = store.claim(job.id, "w", stale_after_s=30, max_attempts=3)
+    lease = store.claim(job.id, "w", stale_after_s=5, max_attempts=3)
     assert lease is not None
     assert store.dismiss(job.id, owner="b") is None, "another owner cannot see it"
     rec = store.dismiss(job.id, owner="a")
@@ -141,7 +142,7 @@ def test_list_is_filtered_paged_and_newest_first(store: JobStore) -> None:
     assert [j.id for j in page2] == ids[::-1][2:4]
     sleeps, n = store.list_jobs(owner="me", process_ids=["sleep"])
     assert n == 2 and all(j.process_id == "sleep" for j in sleeps)
-    lease = store.claim(ids[0], "w", stale_after_s=30, max_attempts=3)
+    lease = store.claim(ids[0], "w", stale_after_s=5, max_attempts=3)
     assert lease
     running, n = store.list_jobs(owner="me", statuses=[RUNNING])
     assert n == 1 and running[0].id == ids[0]
@@ -169,3 +170,46 @@ def test_settings_from_environment(monkeypatch: pytest.MonkeyPatch) -> None:
         assert get_settings() is s
     finally:
         get_settings.cache_clear()
+
+
+def test_no_job_counts_as_abandoned_right_after_the_database_was_lost(store: JobStore) -> None:
+    """A heartbeat that failed while the database was down proves nothing: wait until it has been back a while."""
+    job, _ = store.create_job("sleep", {}, owner="")
+    assert store.claim(job.id, "w1", stale_after_s=5, max_attempts=3) is not None
+    _age_heartbeat(store, job.id, 60)
+    store._lost_at = time.monotonic()  # this process just lost its connection (as handle_error records it)
+    assert store.claim_next("w2", stale_after_s=5, max_attempts=3) is None
+    assert store.claim(job.id, "w2", stale_after_s=5, max_attempts=3) is None
+    assert store.reap_stale(stale_after_s=5, max_attempts=3) == []
+    store._lost_at -= 6  # back for longer than stale_after_s: the silence now means a dead worker
+    assert store.reap_stale(stale_after_s=5, max_attempts=3) == [job.id]
+
+
+def test_a_lost_connection_is_recorded(tmp_path: Path) -> None:
+    store = JobStore("postgresql+psycopg://nobody@127.0.0.1:9/none")  # port 9 (discard): nothing listens
+    try:
+        before = time.monotonic()
+        assert store.ping() is False
+        assert store._lost_at >= before
+    finally:
+        store.dispose()
+
+
+def test_undispatched_returns_each_waiting_job_once_per_period(store: JobStore) -> None:
+    job, _ = store.create_job("sleep", {}, owner="")
+    assert store.undispatched(older_than_s=60) == []
+    _age_updated(store, job.id, 120)
+    assert store.undispatched(older_than_s=60) == [job.id]
+    assert store.undispatched(older_than_s=60) == [], "touched: not again before another period"
+    assert store.oldest_accepted_age_s() >= 0
+
+
+def _age_updated(store: JobStore, job_id: str, seconds: float) -> None:
+    from datetime import timedelta
+
+    from service.jobs.store import utcnow
+
+    with store.engine.connect() as conn:
+        conn.execute(
+            jobs_table.update().where(jobs_table.c.id == job_id).values(updated=utcnow() - timedelta(seconds=seconds))
+        )

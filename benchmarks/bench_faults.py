@@ -79,7 +79,8 @@ class Tally:
 
     def fault(self, t0: float, what: str, answer: str) -> None:
         self.faults.append((time.monotonic() - t0, what, answer))
-        self.counts[what] = self.counts.get(what, 0) + 1
+        if "skipped" not in answer:
+            self.counts[what] = self.counts.get(what, 0) + 1
         print(f"  {time.monotonic() - t0:6.1f} s  {what}: {answer}", flush=True)
 
 
@@ -302,19 +303,22 @@ def run_mode(mode: str, submissions: int, clients: int, period: float, seed: int
         data_dir = Path(dep.env["ERGOSAR_DATA_DIR"])
         statuses: dict[str, int] = {}
         rerun = twice = never = 0
-        attempts_max = 0
+        attempts_max = starts_max = 0
         for job_id in ids:
             job = final.get(job_id)
             status = job.status if job else "missing"
             statuses[status] = statuses.get(status, 0) + 1
             started, finished = executions(data_dir, job_id)
             rerun += started > 1
+            starts_max = max(starts_max, started)
             twice += finished > 1
             never += finished == 0
             attempts_max = max(attempts_max, job.attempts if job else 0)
         with httpx.Client(base_url=dep.server.url, timeout=30) as c:
             listed = c.get("/jobs", params={"limit": 1000}).json()["jobs"]
         listed_ids = [j["jobID"] for j in listed]
+        # Celery workers that found their consumer stuck after a Redis restart and replaced themselves
+        self_restarts = sum(f.read_text(errors="replace").count("broker consumer is stuck") for f in root.glob("*.log"))
     finally:
         stop.set()
         dep.stop()
@@ -336,6 +340,8 @@ def run_mode(mode: str, submissions: int, clients: int, period: float, seed: int
         "twice": twice,
         "never": never,
         "attempts_max": attempts_max,
+        "starts_max": starts_max,
+        "self_restarts": self_restarts,
         "faults": tally.faults,
         "fault_counts": tally.counts,
         "submitted_s": submitted_s,
@@ -347,7 +353,7 @@ def run_mode(mode: str, submissions: int, clients: int, period: float, seed: int
 def render(rows: list[dict[str, Any]]) -> str:
     out = [
         "| mode | submitted | accepted | in the database | successful | other final | not final | re-run after a kill "
-        "| finished twice | never finished | resent by clients (503 / no answer) | time (s) |",
+        "(most starts of one job) | finished twice | never finished | resent by clients (503 / no answer) | time (s) |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
@@ -358,14 +364,23 @@ def render(rows: list[dict[str, Any]]) -> str:
         no_answer = r["resent"] - r["refused_503"]
         out.append(
             f"| {r['mode']} | {r['submissions']} ({r['clients']} clients) | {r['accepted']} | {r['in_db']} | {ok} | "
-            f"{other} | {not_final} | {r['rerun']} | {r['twice']} | {r['never']} | {r['resent']} "
+            f"{other} | {not_final} | {r['rerun']} ({r['starts_max']}) | {r['twice']} | {r['never']} | {r['resent']} "
             f"({r['refused_503']} / {no_answer}) | {r['total_s']:.0f} |"
         )
+    out.append("")
+    out.append(
+        "A fault every 6 s in rotation; embedded: SIGKILL of a local worker process while it runs a job, SIGKILL of "
+        "the API with its pool; distributed: SIGKILL of a Celery job process, of a whole `ergosar worker`, of the "
+        "API, PostgreSQL stopped like a crash for 2 s, Redis shut down without saving for 2 s. A client resends a "
+        "submission that got no answer or a 503 with the same `Idempotency-Key`."
+    )
     out.append("")
     out.append("| mode | faults injected |")
     out.append("|---|---|")
     for r in rows:
         counts = ", ".join(f"{what} x{n}" for what, n in r["fault_counts"].items())
+        if r["mode"] == "distributed":
+            counts += f"; workers that found their consumer stuck and replaced themselves: {r['self_restarts']}"
         out.append(f"| {r['mode']} | {counts} |")
     out.append("")
     for r in rows:
@@ -386,7 +401,7 @@ def render(rows: list[dict[str, Any]]) -> str:
         ]
         verdicts.append(
             f"{r['mode']}: {ok} of {r['accepted']} accepted jobs successful, {r['twice']} finished twice, "
-            f"{r['rerun']} re-run once after their process was killed, {r['in_db']} jobs in the database for "
+            f"{r['rerun']} re-run after their process was killed, {r['in_db']} jobs in the database for "
             f"{r['submissions']} submissions, each listed once: {'yes' if r['listed_once'] else 'NO'} "
             f"(target {'met' if good else 'MISSED'})"
         )
@@ -413,9 +428,10 @@ def main(argv: list[str] | None = None) -> int:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(table)
     if not args.no_doc:
+        given = argv if argv is not None else sys.argv[1:]
         command = "make bench-faults"
-        if argv is not None or len(sys.argv) > 1:
-            command = "python benchmarks/bench_faults.py " + " ".join(argv if argv is not None else sys.argv[1:])
+        if [a for a in given if not a.startswith("--out") and not a.startswith("bench-results")]:
+            command = "python benchmarks/bench_faults.py " + " ".join(given)
         write_section("faults", table, command=command)
     bad = any(
         r["statuses"].get("successful", 0) != r["accepted"] or r["twice"] or r["gave_up"] or not r["listed_once"]

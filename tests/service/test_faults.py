@@ -13,6 +13,8 @@ import os
 import signal
 import subprocess
 import sys
+import threading
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -149,6 +151,13 @@ def _executions_pid(data_dir: Path, job_id: str) -> str:
     return (data_dir / "jobs" / job_id / EXECUTIONS_LOG).read_text().split()[-1]
 
 
+def _start_into(server: Server, failed: list[BaseException]) -> None:
+    try:
+        server.start(timeout=80)
+    except BaseException as exc:  # reported by the test thread
+        failed.append(exc)
+
+
 @pytest.mark.distributed
 def test_postgresql_and_redis_restarted_during_a_run(tmp_path: Path) -> None:
     """The API says 503 while a dependency is down, recovers alone, and no job is lost or run twice.
@@ -203,7 +212,18 @@ def test_postgresql_and_redis_restarted_during_a_run(tmp_path: Path) -> None:
             assert refused.headers["retry-after"] and "database" in refused.json()["detail"]
             assert c.get(f"/jobs/{long}").status_code == 503
             wait_until(lambda: (data / "jobs" / long / EXECUTIONS_LOG).read_text().count("done") == 1, 20, "the end")
+            # a second API started while the database is down waits for it instead of exiting
+            late = Server(env, tmp_path)
+            failed: list[BaseException] = []
+            starter = threading.Thread(target=lambda: _start_into(late, failed))
+            starter.start()
+            time.sleep(2)
+            assert not failed and late.proc is not None and late.proc.alive(), failed
             pg.start()
+            starter.join(timeout=90)
+            assert not failed, failed
+            assert _health(late)[0] == 200
+            late.stop()
             wait_until(lambda: _health(srv)[0] == 200, 30, "/health to recover after PostgreSQL")
             done = wait_status(c, long, TERMINAL, 60)
             assert done["status"] == "successful" and done["attempts"] == 1, done

@@ -262,6 +262,8 @@ async def _submit_all(
             if r.status_code == 201:
                 ids.append(r.json()["jobID"])
             else:
+                if not errors:
+                    print(f"submission answered {r.status_code}: {r.text[:300]}", file=sys.stderr, flush=True)
                 errors += 1
 
     limits = httpx.Limits(max_connections=clients, max_keepalive_connections=clients)

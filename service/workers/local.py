@@ -170,8 +170,10 @@ def main(argv: list[str] | None = None) -> int:
     settings = Settings.model_validate_json(os.environ[SETTINGS_ENV])
     from service.workers.runtime import lower_priority, preload
 
-    lower_priority(settings.worker_nice, idle=settings.worker_idle)
+    # the heavy imports first, at normal priority: on a busy machine a worker under SCHED_IDLE would take
+    # many seconds to start, and the jobs waiting for it with it; the jobs then run at the low priority
     preload()
+    lower_priority(settings.worker_nice, idle=settings.worker_idle)
     # the job machinery is imported here, in the worker process only: the API imports this module for
     # LocalDispatcher and does not need it
     from service.jobs.context import worker_name

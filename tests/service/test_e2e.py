@@ -290,7 +290,8 @@ def test_graceful_restart_hands_the_running_job_back(deployment: Deployment) -> 
         store.dispose()
     deployment.server.start()
     with deployment.client() as c:
-        wait_status(c, job["jobID"], {"running"}, 10)
+        # the new workers import the layers first: seconds on a machine whose cores are busy
+        wait_status(c, job["jobID"], {"running"}, 45)
         assert c.delete(f"/jobs/{job['jobID']}").json()["status"] == "dismissed"
 
 

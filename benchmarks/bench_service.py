@@ -313,7 +313,7 @@ def load(
     """Latency under load, flat out (closed loop: each client sends its next request at once, so latency is
     clients / throughput) and paced (open loop: each client every ``*_interval`` seconds, as pollers do);
     half of the ``n`` submissions each way."""
-    server = Server(workers, tmp / f"load-{mode}", mode, api_workers)
+    server = Server(workers, tmp / f"load-{mode}-{uuid.uuid4().hex[:8]}", mode, api_workers)  # fresh store per run
     try:
         raster = upload(server.url)
         body = {"inputs": job_inputs(raster, damage, light=True)}

@@ -341,7 +341,8 @@ def start_areas(
             names = sorted({n for by in covered_by.values() for n in by})
             if names and names != [OUTSIDE_IMAGERY]:
                 raise StartZoneInNoGoZoneError(
-                    f"start zone {name!r} lies entirely inside no-go zone(s) {names} closed to "
+                    f"start zone {name!r} lies entirely inside no-go zone(s) {names} (or within "
+                    f"{START_CLEARANCE_M:g} m of them) closed to "
                     f"{allowed if len(allowed) > 1 else repr(allowed[0])}; move the start zone, or take "
                     f"{allowed[0]!r} out of the zone's robot_types",
                     no_go_zones=tuple(names),

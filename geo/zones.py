@@ -193,6 +193,26 @@ def _ring(poly: Any, width: float, height: float, decimals: int = 6) -> list[lis
     return [[float(a), float(b)] for a, b in xy[keep]]
 
 
+def _region_rings(poly: Any, width: float, height: float) -> list[tuple[Any, list[list[float]]]]:
+    """``(polygon, ring)`` of the valid start regions of a simple polygon, repairing what rounding broke.
+
+    Rounding the vertices (:func:`_ring`) can make a nearly self-touching ring (a spike left by clipping
+    against a zone) self-intersect; such a ring is repaired and split again, so the start area is not
+    lost. Slivers under :data:`MIN_REGION_AREA_M2` are dropped.
+    """
+    out: list[tuple[Any, list[list[float]]]] = []
+    ring = _ring(poly, width, height)
+    rp = shapely.Polygon(ring) if len(ring) >= 3 else shapely.Polygon()
+    if rp.is_valid and not rp.is_empty:
+        return [(poly, ring)] if rp.area >= MIN_REGION_AREA_M2 else []
+    for part in simple_parts(shapely.make_valid(rp)):
+        r = _ring(part, width, height)
+        q = shapely.Polygon(r) if len(r) >= 3 else shapely.Polygon()
+        if q.is_valid and not q.is_empty and q.area >= MIN_REGION_AREA_M2:
+            out.append((q, r))
+    return out
+
+
 def sample_region(poly: Any, n: int, rng_seed: int = 0) -> npt.NDArray[np.float64]:
     """Up to ``n`` well-spread points strictly inside a polygon (its representative point first)."""
     pts = [np.asarray(poly.representative_point().coords[0])]
@@ -293,11 +313,7 @@ def build_candidates(
                 for p in shapely.get_parts(left)
                 if p.geom_type == "Point"
             ]
-            for p in polys:
-                ring = _ring(p, width, height)
-                rp = shapely.Polygon(ring) if len(ring) >= 3 else shapely.Polygon()
-                if rp.is_empty or not rp.is_valid or rp.area < MIN_REGION_AREA_M2:
-                    continue  # a sliver left by clipping, or one that rounding made invalid
+            for p, ring in ((p, r) for q in polys for p, r in _region_rings(q, width, height)):
                 tc.regions.append(ring)
                 tc.region_zones.append(z.name)
                 s = sample_region(p, samples_per_region)

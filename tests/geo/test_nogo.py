@@ -391,3 +391,18 @@ def test_a_real_plan_keeps_out_of_concave_zones_with_holes_exactly() -> None:
                 continue
             assert not shapely.intersects(core, shapely.points(xy)).any(), f"{tr.type_name} sample in {name}"
             assert not shapely.intersects(core, steps).any(), f"{tr.type_name} step across {name}"
+
+
+@pytest.mark.parametrize("tolerance", [1e-6, 0.1, None])
+def test_the_webodm_collar_zone_is_simplified_and_the_start_area_survives(tolerance: float | None) -> None:
+    """The WebODM octagon (white corners as no imagery): the zone's mask outline has hundreds of vertices at a
+    tolerance near 0, tens at the default; with any tolerance the footprint start area is kept (rounding a
+    spike the clip left used to make its ring self-intersect and drop it)."""
+    requires_shared()
+    opts = geo.SceneOptions(grid=32, fill_value=255, fill_tolerance=5, outside_imagery_tolerance_m=tolerance)
+    scene = geo.build_scene(REAL / "webodm" / "orthophoto.tif", team_names=["uav"], options=opts)
+    (zone,) = scene.report["no_go"]["zones"]
+    assert (zone["vertices"] > 150) if tolerance == 1e-6 else (zone["vertices"] < 100 if tolerance is None else True)
+    regions = shapely.union_all([shapely.Polygon(r) for r in scene.candidates["uav"].regions])
+    assert regions.area > 0.7 * scene.footprint_geometry.area
+    assert not regions.intersects(scene.no_go_zones[0].geometry)

@@ -406,7 +406,7 @@ def zone_grid_shape(width: float, height: float, step: float) -> tuple[int, int]
 def zone_field(zones: list[ZoneGeometry], width: float, height: float, step: float) -> DistanceField:
     """The signed-distance raster of ``zones`` (positive outside) on a type's zone grid."""
     ny, nx = zone_grid_shape(width, height, step)
-    mask = rasterize(zones, width, height, nx, ny)
+    mask = rasterize(zones, width, height, nx, ny, touching=True)
     return DistanceField(signed_distance(mask, width, height), width, height)
 
 

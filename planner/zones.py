@@ -252,9 +252,25 @@ def any_crosses(zones: Sequence[ZoneGeometry], a: ArrayLike, b: ArrayLike, tol: 
     return out
 
 
-def rasterize(zones: Sequence[ZoneGeometry], width: float, height: float, nx: int, ny: int) -> BoolArray:
-    """``(ny, nx)`` mask of the cell centres (rows bottom-up) inside any zone (scan lines, even-odd)."""
+def rasterize(
+    zones: Sequence[ZoneGeometry], width: float, height: float, nx: int, ny: int, *, touching: bool = False
+) -> BoolArray:
+    """``(ny, nx)`` mask of the cells (rows bottom-up) whose centre lies inside any zone (scan lines,
+    even-odd); with ``touching``, also every cell a zone's boundary passes through, so that the mask covers
+    even zones thinner than a cell.
+    """
     mask = np.zeros((ny, nx), dtype=bool)
+    if touching:
+        cw, ch = width / nx, height / ny
+        for z in zones:
+            e = z.b - z.a
+            n = np.maximum(1, np.ceil(np.maximum(np.abs(e[:, 0]) / cw, np.abs(e[:, 1]) / ch) * 4)).astype(int)
+            for a, d, m in zip(z.a, e, n, strict=True):
+                f = np.arange(m + 1)[:, None] / m
+                p = a[None] + f * d[None]
+                i = np.clip((p[:, 0] / cw).astype(int), 0, nx - 1)
+                j = np.clip((p[:, 1] / ch).astype(int), 0, ny - 1)
+                mask[j, i] = True
     xs = (np.arange(nx) + 0.5) * (width / nx)
     ys = (np.arange(ny) + 0.5) * (height / ny)
     for z in zones:

@@ -291,7 +291,7 @@ def plan(
     refs: dict[int, dict[str, object]] = {s.robot: s.ref for sol in sols for s in sol.seats}
     robots = sorted(pos)
     t_rep = time.perf_counter()
-    paths, repaired = repair_plan(problem, [pos[r][0] for r in robots])
+    paths, repaired = repair_plan(problem, [pos[r][0] for r in robots], routers=runner.routers)
     timings["repair_s"] = time.perf_counter() - t_rep
     problems = ["the objective became non-finite during optimisation (numerical failure)"] if runner.nonfinite else []
     status = "time_limit" if runner.timed_out else ("max_iterations" if runner.hit_limit else "converged")

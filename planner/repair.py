@@ -261,14 +261,23 @@ def needs_repair(xy: Array, t: AgentTypeModel, tol: float) -> bool:
     return bool(np.any(xy[t.active :] != act[-1]))
 
 
-def repair_plan(problem: Problem, paths: list[Array]) -> tuple[list[Array], list[str]]:
-    """Every integrator path of a plan (team order) made exact, and a note per robot changed."""
+def repair_plan(
+    problem: Problem,
+    paths: list[Array],
+    robots: list[int] | None = None,
+    routers: dict[int, Router] | None = None,
+) -> tuple[list[Array], list[str]]:
+    """Integrator paths made exact, and a note per robot changed.
+
+    ``paths`` are the robots' ``(T, 2)`` paths, in team order or for the team indices ``robots``;
+    ``routers`` caches each type's :class:`Router` between calls.
+    """
     w, h = problem.basis.width, problem.basis.height
     tol = 1e-9 * max(w, h)
-    routers: dict[int, Router] = {}
+    routers = {} if routers is None else routers
     out = []
     notes = []
-    for r, xy in enumerate(paths):
+    for r, xy in zip(robots or range(len(paths)), paths, strict=True):
         ti = problem.robot_type[r]
         t = problem.types[ti]
         if t.motion != "integrator" or not needs_repair(xy, t, tol):

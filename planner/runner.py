@@ -29,6 +29,7 @@ from planner.checks import constraint_terms, problem_objective, score_paths
 from planner.lawnmower import sweep_paths, tour_paths
 from planner.objective import BoundaryTerm, ErgodicTerm, Objective, PrefixErgodicTerm, ReturnTerm, Term, ZoneTerm
 from planner.problem import Problem
+from planner.repair import Router, repair_plan
 from planner.result import PlanProgress
 from planner.starts import Seat
 from planner.trajectory import Block, LevelResult, Program, StartVar, n_steps, refine_params
@@ -243,6 +244,7 @@ class Runner:
         self.weights = {ti: problem.weight(t) for ti, t in enumerate(problem.types)}
         self.any_diff_drive = any(t.motion == "diff_drive" for t in problem.types)
         self.scoring = problem_objective(problem, boundary=False)
+        self.routers: dict[int, Router] = {}
 
     # ---- objectives --------------------------------------------------------------------------------
     def objective(self, target: Array | None = None) -> Objective:
@@ -369,6 +371,9 @@ class Runner:
                 paths = tour_paths(self.p, robots, starts)
             else:
                 paths = sweep_paths(self.p, robots, starts)
+            if self.p.zones or any(t.return_to_start for t in self.p.types):
+                # routed around the zones (and back to base) before the optimiser sees them
+                paths, _ = repair_plan(self.p, list(paths), robots, self.routers)
             out = []
             o = 0
             for b in job.blocks:

@@ -54,6 +54,7 @@ ERROR_TABLE: Mapping[type[BaseException], tuple[int, str, str]] = {
     # planner
     planner_errors.InvalidProblemError: (422, _URN + "invalid-problem", "The problem cannot be planned"),
     planner_errors.InfeasibleTeamError: (422, _URN + "infeasible-team", "The team cannot be placed"),
+    planner_errors.ZoneInfeasibleError: (422, _URN + "zone-infeasible", "No-go zones block a robot type"),
     planner_errors.PlannerError: (500, _URN + "planner", "Planning failed"),
     # inputs validated outside the web framework's own request parsing
     pydantic.ValidationError: (422, INVALID_INPUT, "Invalid input"),

@@ -358,6 +358,12 @@ def plan_lawnmower(
         st, refs = _nearest_starts(problem, mass, orientation)
         how = "lawnmower sweep of the 90%-mass box from the allowed starts nearest each strip"
     paths = sweep_paths(problem, robots, st, mass=mass, orientation=orientation)
+    if problem.zones or any(t.return_to_start or t.active < problem.horizon_steps for t in problem.types):
+        from planner.repair import repair_plan
+
+        paths, repaired = repair_plan(problem, list(paths))
+        if repaired:
+            how += " (integrator paths routed around no-go zones / back to base)"
     wall = time.perf_counter() - t0
     return make_result(
         problem,

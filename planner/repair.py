@@ -281,6 +281,10 @@ def repair_plan(
         ti = problem.robot_type[r]
         t = problem.types[ti]
         if t.motion != "integrator" or not needs_repair(xy, t, tol):
+            if t.active < len(xy) and np.any(xy[t.active :] != xy[t.active - 1]):
+                # any robot can stop: hold after the endurance (the rest is checked, not repaired)
+                xy = np.concatenate([xy[: t.active], np.repeat(xy[t.active - 1 : t.active], len(xy) - t.active, 0)])
+                notes.append(f"robot {r} ({t.name}): held after its endurance")
             out.append(xy)
             continue
         if t.zones and ti not in routers:

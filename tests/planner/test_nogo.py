@@ -341,3 +341,16 @@ def test_repair_of_random_walks_never_leaves_a_violation(zones: list[list[list[f
     if ret:
         assert all(tr.end_to_start <= 0.02 * (1 + 1e-9) for tr in res.trajectories)
     assert res.success, res.message
+
+
+def test_the_lawnmower_baseline_is_routed_around_zones_and_holds_after_endurance(hetero: dict[str, Any]) -> None:
+    from planner import plan_lawnmower
+
+    doc = small_problem()
+    doc["team"][0]["endurance_s"] = 80.0
+    doc["no_go_zones"] = [{"name": "u", "polygon": U_ZONE}]
+    spec = ProblemSpec.model_validate(doc)
+    res = plan_lawnmower(spec, starts=[[0.05, 0.05], [0.05, 0.95]])
+    assert res.success, res.message
+    assert shapely_violations(res, spec) == []
+    assert all(np.all(tr.positions[80:] == tr.positions[80]) for tr in res.trajectories)

@@ -75,6 +75,7 @@ ERROR_TABLE: Mapping[type[BaseException], tuple[int, str, str]] = {
         "No-go zones make a robot type unplannable",
     ),
     planner_errors.InfeasibleTeamError: (422, _URN + "infeasible-team", "The team cannot be placed"),
+    planner_errors.ZoneInfeasibleError: (422, _URN + "zone-infeasible", "No-go zones block a robot type"),
     planner_errors.PlannerError: (500, _URN + "planner", "Planning failed"),
     # inputs validated outside the web framework's own request parsing
     pydantic.ValidationError: (422, INVALID_INPUT, "Invalid input"),

@@ -69,11 +69,6 @@ ERROR_TABLE: Mapping[type[BaseException], tuple[int, str, str]] = {
     geo_errors.GeoError: (422, _URN + "geo", "Geospatial input problem"),
     # planner
     planner_errors.InvalidProblemError: (422, _URN + "invalid-problem", "The problem cannot be planned"),
-    planner_errors.ZoneInfeasibleError: (
-        422,
-        _URN + "no-go-zones-infeasible",
-        "No-go zones make a robot type unplannable",
-    ),
     planner_errors.InfeasibleTeamError: (422, _URN + "infeasible-team", "The team cannot be placed"),
     planner_errors.ZoneInfeasibleError: (422, _URN + "zone-infeasible", "No-go zones block a robot type"),
     planner_errors.PlannerError: (500, _URN + "planner", "Planning failed"),

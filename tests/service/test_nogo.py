@@ -259,3 +259,22 @@ def test_the_information_map_process_without_damage_carries_prior_zones_and_band
     assert on.max() == pytest.approx(on.max()) and np.isclose(grid.sum(), 1.0, atol=1e-4)
     fire = shapely.geometry.shape(res["no_go_zones"]["features"][0]["geometry"])
     assert fire.area > 0
+
+
+def test_the_planners_zone_error_names_the_input_features(info: geo.RasterInfo) -> None:
+    from planner.errors import ZoneInfeasibleError
+    from service.processes.scene import no_go_problem
+
+    zones = geo.parse_no_go_zones(
+        {
+            "type": "FeatureCollection",
+            "features": [
+                _zone(_box(info, 0.1, 0.1, 0.2, 0.2), "fire"),
+                _zone(_box(info, 0.3, 0.3, 0.4, 0.4), "debris"),
+            ],
+        }
+    )
+    exc = ZoneInfeasibleError("blocked", zone=f"debris (part 2), {geo.OUTSIDE_IMAGERY}", type_name="ugv")
+    doc = no_go_problem(exc, zones).problem.to_dict()
+    assert doc["status"] == 422 and doc["type"] == URN + "zone-infeasible" and doc["detail"] == "blocked"
+    assert [e["field"] for e in doc["errors"]] == ["inputs.no_go_zones.features.1", "inputs.options.outside_imagery"]

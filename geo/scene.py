@@ -9,7 +9,11 @@
 3. damage: each class's covered fraction of each cell (exact polygon-cell intersection areas, capped at 1);
 4. value = ``background_weight + sum_c damage_weights[c] * fraction_c`` (the damage part optionally
    smoothed by a Gaussian of ``smoothing_m`` metres), times the footprint fraction (0 outside the imagery),
-   normalised to sum 1.
+   normalised to sum 1. Without damage the prior is ``buildings`` (``building_weight`` times the covered
+   fraction of the unlabelled footprints) or ``uniform`` (:attr:`Scene.prior`);
+5. no-go zones (:mod:`geo.nogo`): drawn zones, buffered footprints as obstacles, the zone outside the
+   imagery; start sets keep clear of the zones closed to their type, and a zone that covers a start zone,
+   every start zone of a type or cuts a type off most of the information is an error.
 """
 
 from __future__ import annotations

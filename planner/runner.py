@@ -542,7 +542,14 @@ class Runner:
         return Solution(prog, x, sol.seats, sol.objective, res, sol.initial)
 
     def violations(self, prog: Program, x: Array) -> dict[str, bool]:
-        """Which constraint terms of a program are violated at ``x`` (the program's own level)."""
+        """Which constraint terms of a program are violated at ``x`` (the program's own level).
+
+        Zones: a diff-drive sample nearer a zone closed to its type than half the margin (diff-drive paths
+        are not repaired, so they keep a clearance). Integrator paths are made exact afterwards
+        (:mod:`planner.repair`), so their zone penalty is not raised, and their return penalty only when
+        the last active sample is more than 8 steps from the start (a long way back would cost the
+        repair much of the path).
+        """
         out = {"boundary": prog.max_violation(x) > 0}
         zone = prog.objective.term("no_go")
         ret = prog.objective.term("return")
@@ -552,13 +559,14 @@ class Runner:
         bad_zone = False
         bad_ret = False
         for bi, (b, pos) in enumerate(zip(prog.blocks, rolled, strict=True)):
-            if isinstance(zone, ZoneTerm) and b.type_index in zone.fields:
+            if isinstance(zone, ZoneTerm) and b.type_index in zone.fields and b.motion == "diff_drive":
                 d, _ = zone.fields[b.type_index].sample(pos.reshape(2, -1).T)
                 bad_zone |= bool(np.any(d < 0.5 * zone.margins[b.type_index]))
             if isinstance(ret, ReturnTerm) and b.type_index in ret.tol:
                 e = prog.level.active_samples(bi) - 1
                 dist = np.linalg.norm(pos[:, :, e] - pos[:, :, 0], axis=0)
-                bad_ret |= bool(np.any(dist > 2.0 * ret.tol[b.type_index]))
+                allowed = 2.0 if b.motion == "diff_drive" else 16.0
+                bad_ret |= bool(np.any(dist > allowed * ret.tol[b.type_index]))
         out["no_go"] = bad_zone
         out["return"] = bad_ret
         return out

@@ -387,9 +387,21 @@ def build_problem(spec: ProblemSpec) -> Problem:
     problem = Problem(
         spec, basis, grid, phi, types, spec.horizon_steps, spec.dt, spec.seed, centre, robot_type, zones, dropped
     )
-    for ti, tm in enumerate(types):
-        if tm.zones:
-            check_reachable(problem, ti)
+    reach = [check_reachable(problem, ti) if tm.zones else None for ti, tm in enumerate(types)]
+    if all(r is not None for r in reach):
+        # information no type can reach (an island inside a zone, the far side of a wall) is not asked of
+        # anyone either
+        anyone = np.logical_or.reduce([r for r in reach if r is not None])
+        lost = float(problem.grid[~anyone].sum())
+        if lost > 0:
+            kept = np.where(anyone, problem.grid, 0.0)
+            problem.dropped_mass = 1.0 - (1.0 - dropped) * (1.0 - lost)
+            problem.grid = kept / kept.sum()
+            problem.phi = basis.map_coefficients(problem.grid)
+            gy, gx = problem.grid.shape
+            xs = (np.arange(gx) + 0.5) * (w / gx)
+            ys = (np.arange(gy) + 0.5) * (h / gy)
+            problem.centre = np.array([float(problem.grid.sum(axis=0) @ xs), float(problem.grid.sum(axis=1) @ ys)])
     if spec.starts is not None:
         check_starts(problem, np.asarray(spec.starts, dtype=np.float64))
     return problem
@@ -410,10 +422,11 @@ def zone_field(zones: list[ZoneGeometry], width: float, height: float, step: flo
     return DistanceField(signed_distance(mask, width, height), width, height)
 
 
-def check_reachable(problem: Problem, ti: int) -> None:
+def check_reachable(problem: Problem, ti: int) -> NDArray[np.bool_]:
     """Refuse a type whose starts reach (around its zones) less than :data:`MIN_REACHABLE_MASS` of the map.
 
-    Flood fill, 8-connected, over the cells of the type's zone raster outside its zones, from the cells of
+    Returns the information-map cells the type reaches. Flood fill, 8-connected, over the cells of the
+    type's zone raster outside its zones, from the cells of
     its screening points; the share of the information map inside the component is recorded in
     ``problem.reachable``.
 
@@ -459,6 +472,9 @@ def check_reachable(problem: Problem, ti: int) -> None:
             zone=", ".join(names),
             type_name=t.name,
         )
+    # the reached cells, with the zone-edge cells next to them (their centres may lie outside the zone)
+    near: NDArray[np.bool_] = binary_dilation(comp, iterations=2)[np.ix_(cj, ci)]
+    return near
 
 
 def check_starts(problem: Problem, starts: Array) -> None:

@@ -354,3 +354,20 @@ def test_the_lawnmower_baseline_is_routed_around_zones_and_holds_after_endurance
     assert res.success, res.message
     assert shapely_violations(res, spec) == []
     assert all(np.all(tr.positions[80:] == tr.positions[80]) for tr in res.trajectories)
+
+
+def test_information_no_type_can_reach_is_dropped_and_reported() -> None:
+    doc = small_problem(method="single_random")
+    # a ring-shaped zone closed to all around the densest component: its hole is an island nobody reaches
+    outer = [[0.2, 0.2], [0.5, 0.2], [0.5, 0.55], [0.2, 0.55]]
+    hole = [[0.28, 0.28], [0.42, 0.28], [0.42, 0.47], [0.28, 0.47]]
+    doc["no_go_zones"] = [{"name": "ring", "polygon": outer, "holes": [hole]}]
+    spec = ProblemSpec.model_validate(doc)
+    problem = build_problem(spec)
+    island = rasterize([ZoneGeometry.of("h", hole)], 1.0, 1.0, 48, 48)
+    assert problem.grid[island].sum() == 0.0
+    assert problem.dropped_mass > 0.3  # most of the first component's mass sits in and around the island
+    res = plan(spec)
+    assert res.success, res.message
+    assert res.no_go["dropped_mass"] == pytest.approx(problem.dropped_mass)
+    assert shapely_violations(res, spec) == []

@@ -96,8 +96,8 @@ class PlanResult:
     its parts by name (``ergodic``, ``detection``). ``n_coefficients`` is the K the run used (resolved
     when the problem said ``"auto"``). ``no_go`` reports the no-go zones (empty without any): ``zones``
     (name and the types each is closed to), ``dropped_mass`` (share of the information map inside zones
-    closed to every type, left out of the objective), ``reachable_mass`` (per type with zones, the share of
-    the information open to it that its starts can reach).
+    closed to every type or out of every type's reach, left out of the objective), ``reachable_mass``
+    (per type with zones, the share of the information open to it that its starts can reach).
     """
 
     method: str

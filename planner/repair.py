@@ -186,7 +186,9 @@ def repair_zones(xy: Array, step: float, router: Router, active: int) -> Array:
     start_comp = int(router.component(pts[:1])[0])
     bad_pt = any_contains(zones, pts, tol)
     if start_comp > 0:
-        bad_pt |= router.component(pts) != start_comp
+        # cut off from the start (a sample in a raster cell on a zone's edge, label 0, is judged exactly only)
+        comp = router.component(pts)
+        bad_pt |= (comp != start_comp) & (comp > 0)
     bad_pt[0] = False
     bad_seg = any_crosses(zones, pts[:-1], pts[1:], tol) if active > 1 else np.zeros(0, dtype=bool)
     if not bad_pt.any() and not bad_seg.any():

@@ -131,11 +131,8 @@ def _long_inputs(raster: dict[str, Any]) -> dict[str, Any]:
     return inputs
 
 
-def _footprint_checker(valid_only: bool = True) -> Any:
-    """Return f(lonlat array) -> bool array: is each position on valid imagery (alpha > 0)?
-
-    ``valid_only=False``: is it inside the raster's bounds (the planning domain), nodata corners included?
-    """
+def _footprint_checker() -> Any:
+    """Return f(lonlat array) -> bool array: is each position on valid imagery (alpha > 0)?"""
     with rasterio.open(ORTHOPHOTO) as ds:
         alpha = ds.read(4) > 0
         transform = ds.transform
@@ -147,8 +144,6 @@ def _footprint_checker(valid_only: bool = True) -> Any:
         rows, cols = rasterio.transform.rowcol(transform, x, y)
         rows, cols = np.asarray(rows), np.asarray(cols)
         ok = (rows >= 0) & (rows < alpha.shape[0]) & (cols >= 0) & (cols < alpha.shape[1])
-        if not valid_only:
-            return np.asarray(ok)
         out = np.zeros(len(rows), dtype=bool)
         out[ok] = alpha[rows[ok], cols[ok]]
         return out
@@ -175,17 +170,16 @@ def test_plan_search_end_to_end(deployment: Deployment, raster: dict[str, Any]) 
         types, zone = zones[f["properties"]["start_zone"]]
         assert f["properties"]["robot_type"] in types
         assert zone.buffer(1e-7).contains(shapely.geometry.shape(f["geometry"])), f
-    # tightened to the valid footprint once outside-imagery is a no-go zone: the detection objective (the
-    # service's default) cuts across the alpha-masked corners of this mosaic, which are inside the planning
-    # domain (the raster's bounds) but have no imagery
-    inside = _footprint_checker(valid_only=False)
+    # the alpha-masked corners of this mosaic are inside the planning domain (the raster's bounds) but are the
+    # default no-go zone "outside the imagery": no sample may fall on them
+    inside = _footprint_checker()
     trajectories = res["trajectories"]["features"]
     assert len(trajectories) == 3
     for f in trajectories:
         assert f["geometry"]["type"] == "LineString"
         coords = np.asarray(f["geometry"]["coordinates"])
         assert coords.shape == (61, 2) and len(f["properties"]["t_s"]) == 61
-        assert inside(coords).all(), f"{f['properties']['robot_type']} leaves the raster's bounds"
+        assert inside(coords).all(), f"{f['properties']['robot_type']} leaves the valid imagery"
     metrics = res["metrics"]
     assert metrics["ergodic_metric"] > 0 and metrics["ergodic_metric_single_random"] > 0
     cov = metrics["coverage"]["coverage"]

@@ -75,8 +75,8 @@ def emit(line: str = "") -> None:
 
 def target(name: str, ok: bool, detail: str) -> None:
     line = f"- {name}: **{'met' if ok else 'MISSED'}** ({detail})"
-    TARGETS.append(line)
-    emit(line)
+    TARGETS.append(line)  # written once, in the summary above the tables
+    print(line, flush=True)
 
 
 def table(headers: list[str], rows: list[list[Any]]) -> None:

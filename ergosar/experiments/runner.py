@@ -19,6 +19,7 @@ from typing import Any
 
 from ergosar.experiments.settings import DEFAULT_MAPS, LAWNMOWER, ExperimentSettings
 from ergosar.experiments.suites import Task, exhaustive_tasks, synthetic_tasks
+from ergosar.experiments.tables import METRIC_COLUMNS
 
 BLAS_VARS: tuple[str, ...] = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
@@ -28,19 +29,6 @@ _PATH_POINTS = 150
 
 POS_FRACTIONS: tuple[float, ...] = tuple(i / 20 for i in range(21))
 """Fractions of the horizon at which each row keeps POS(t) (``pos_curve``, for the POS(t) figures)."""
-
-_NAN_METRICS = (
-    "ergodic_metric",
-    "ergodic_metric_unit",
-    "coverage_25",
-    "coverage_50",
-    "coverage_100",
-    "detected_25",
-    "detected_50",
-    "detected_100",
-    "time_to_detect_s",
-    "detection_prob",
-)
 
 
 def _scores(spec: Any, result: Any, ev: Any) -> dict[str, Any]:
@@ -92,7 +80,7 @@ def run_task(task: Task) -> dict[str, Any]:
         ev = evaluate_plan(spec, result)
     except Exception as exc:  # noqa: BLE001 - one failed run must not lose the experiment; it is recorded
         kind = "planner" if isinstance(exc, (PlannerError, ValueError)) else type(exc).__name__
-        row.update(dict.fromkeys(_NAN_METRICS, math.nan))
+        row.update(dict.fromkeys(METRIC_COLUMNS, math.nan))
         row.update(wall_s=time.perf_counter() - t0, status="error", screened=0, message=f"{kind}: {exc}"[:200])
         return row
     row.update(_scores(spec, result, ev))

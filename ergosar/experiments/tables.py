@@ -23,6 +23,19 @@ import numpy as np
 
 from ergosar.experiments.settings import BASELINE, COMPARISONS, METHODS, PAPER_IMPROVEMENTS
 
+OUTCOME_COLUMNS: tuple[str, ...] = (
+    "coverage_25",
+    "coverage_50",
+    "coverage_100",
+    "detected_25",
+    "detected_50",
+    "detected_100",
+    "time_to_detect_s",
+)
+"""Coverage and detection of a run by 25/50/100% of the horizon and its expected time to detect."""
+METRIC_COLUMNS: tuple[str, ...] = ("ergodic_metric", "ergodic_metric_unit", *OUTCOME_COLUMNS, "detection_prob")
+"""What a run measures (NaN in the row of a run that failed)."""
+
 RUN_COLUMNS: tuple[str, ...] = (
     "suite",
     "team",
@@ -33,16 +46,7 @@ RUN_COLUMNS: tuple[str, ...] = (
     "planner",
     "planned_as",
     "objective",
-    "ergodic_metric",
-    "ergodic_metric_unit",
-    "coverage_25",
-    "coverage_50",
-    "coverage_100",
-    "detected_25",
-    "detected_50",
-    "detected_100",
-    "time_to_detect_s",
-    "detection_prob",
+    *METRIC_COLUMNS,
     "wall_s",
     "status",
     "screened",
@@ -68,13 +72,7 @@ SUMMARY_COLUMNS: tuple[str, ...] = (
     "paper_pct",
     "median_paired_pct",
     "win_rate",
-    "coverage_25",
-    "coverage_50",
-    "coverage_100",
-    "detected_25",
-    "detected_50",
-    "detected_100",
-    "time_to_detect_s",
+    *OUTCOME_COLUMNS,
     "wall_s",
 )
 """Columns of ``summary.csv`` (one row a suite / team / planner / method). Besides the ratio-of-means
@@ -82,29 +80,8 @@ improvement and its standard error: ``median_paired_pct``, ``100 * (1 - median(E
 (map, run) pairs (robust to the heavy tail of the random baselines), and ``win_rate``, the share of pairs
 where the method beats ``single_random``."""
 
-_FLOATS = {
-    "ergodic_metric",
-    "ergodic_metric_unit",
-    "coverage_25",
-    "coverage_50",
-    "coverage_100",
-    "detected_25",
-    "detected_50",
-    "detected_100",
-    "time_to_detect_s",
-    "detection_prob",
-    "wall_s",
-}
-_MEANS = (
-    "coverage_25",
-    "coverage_50",
-    "coverage_100",
-    "detected_25",
-    "detected_50",
-    "detected_100",
-    "time_to_detect_s",
-    "wall_s",
-)
+_FLOATS = {*METRIC_COLUMNS, "wall_s"}
+_MEANS = (*OUTCOME_COLUMNS, "wall_s")
 """Columns of a summary row that are plain means over the group's runs (missing in old CSVs: NaN)."""
 _INTS = {"map", "run", "screened"}
 

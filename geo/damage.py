@@ -167,6 +167,33 @@ def detect_format(obj: Any) -> str:
     )
 
 
+def robot_types_property(value: Any, *, non_empty: bool = False) -> tuple[str, ...] | None:
+    """A zone feature's ``properties.robot_types``: ``None`` (every type), one name, or a list of names.
+
+    ``non_empty``: refuse an empty list and empty names. Raises ``ValueError`` when malformed (the caller
+    names the feature).
+    """
+    if value is None:
+        return None
+    if isinstance(value, str):
+        return (value,)
+    if isinstance(value, list) and all(isinstance(t, str) for t in value):
+        if non_empty and not (value and all(value)):
+            raise ValueError("robot_types: an empty list or name")
+        return tuple(value)
+    raise ValueError("robot_types: not a list of names")
+
+
+def outside_lonlat(geometry: Any, crs: str) -> bool:
+    """Whether ``geometry`` (in ``crs``) is in a geographic CRS with bounds outside [-180, 180] x [-90, 90]."""
+    import pyproj
+
+    if not pyproj.CRS.from_user_input(crs).is_geographic:
+        return False
+    x0, y0, x1, y1 = geometry.bounds
+    return bool(x0 < -180 or x1 > 180 or y0 < -90 or y1 > 90)
+
+
 def geojson_crs(obj: Mapping[str, Any], default: str = "EPSG:4326") -> str:
     """The CRS of a GeoJSON object: its legacy ``crs`` member, else CRS84 (as ``EPSG:4326``, lon first).
 

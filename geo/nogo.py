@@ -32,7 +32,7 @@ import shapely
 from affine import Affine
 from shapely.geometry.polygon import orient
 
-from geo.damage import geojson_crs, repair_polygons, safe_shape
+from geo.damage import geojson_crs, outside_lonlat, repair_polygons, robot_types_property, safe_shape
 from geo.errors import (
     CRSError,
     InvalidGeometryError,
@@ -144,18 +144,13 @@ def parse_no_go_zones(obj: Any, *, crs: str | None = None) -> list[NoGoZone]:
         fixed, _repaired, keep = repair_polygons(np.asarray([geom, None], dtype=object)[:-1])
         if not keep[0]:
             raise InvalidGeometryError(f"{label} has no area (a degenerate or collapsed ring); redraw it")
-        types = props.get("robot_types")
-        if types is None:
-            rt: tuple[str, ...] | None = None
-        elif isinstance(types, str):
-            rt = (types,)
-        elif isinstance(types, list) and types and all(isinstance(t, str) and t for t in types):
-            rt = tuple(types)
-        else:
+        try:
+            rt = robot_types_property(props.get("robot_types"), non_empty=True)
+        except ValueError:
             raise InvalidGeometryError(
                 f"{label}: 'robot_types' must be a non-empty list of robot type names, e.g. [\"ugv\"] "
                 "(leave it out to close the zone to every type)"
-            )
+            ) from None
         zname = str(name) if name not in (None, "") else f"no-go-{i}"
         if len(zname) > MAX_NAME_LENGTH:
             raise InvalidGeometryError(f"{label}: 'name' is longer than {MAX_NAME_LENGTH} characters")
@@ -166,16 +161,12 @@ def parse_no_go_zones(obj: Any, *, crs: str | None = None) -> list[NoGoZone]:
                 "unique (errors and reports name them)"
             )
         zones.append(NoGoZone(zname, rt, fixed[0], src, "input", i))
-    import pyproj
-
-    if zones and pyproj.CRS.from_user_input(src).is_geographic:
-        for z in zones:
-            x0, y0, x1, y1 = z.geometry.bounds
-            if x0 < -180 or x1 > 180 or y0 < -90 or y1 > 90:
-                raise CRSError(
-                    f"{_label(z.index, z.name)} has coordinates outside lon/lat range; GeoJSON positions are "
-                    "[lon, lat] in CRS84, or add a 'crs' member naming their projected CRS"
-                )
+    for z in zones:
+        if outside_lonlat(z.geometry, src):
+            raise CRSError(
+                f"{_label(z.index, z.name)} has coordinates outside lon/lat range; GeoJSON positions are "
+                "[lon, lat] in CRS84, or add a 'crs' member naming their projected CRS"
+            )
     return zones
 
 

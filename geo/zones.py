@@ -23,7 +23,7 @@ import numpy.typing as npt
 import shapely
 from shapely.geometry.polygon import orient
 
-from geo.damage import geojson_crs, repair_polygons, safe_shape
+from geo.damage import geojson_crs, outside_lonlat, repair_polygons, robot_types_property, safe_shape
 from geo.errors import CRSError, InvalidGeometryError, NoStartZoneError
 from geo.georef import transform_xy
 from geo.nogo import NoGoZone, start_areas
@@ -125,17 +125,12 @@ def parse_start_zones(obj: Any, *, crs: str | None = None) -> list[StartZone]:
             raise InvalidGeometryError(f"start zone feature {i} is empty")
         props = f.get("properties")
         props = props if isinstance(props, dict) else {}
-        types = props.get("robot_types")
-        if types is None:
-            rt: tuple[str, ...] | None = None
-        elif isinstance(types, str):
-            rt = (types,)
-        elif isinstance(types, list) and all(isinstance(t, str) for t in types):
-            rt = tuple(types)
-        else:
+        try:
+            rt = robot_types_property(props.get("robot_types"))
+        except ValueError:
             raise InvalidGeometryError(
                 f"start zone feature {i}: 'robot_types' must be a list of robot type names, e.g. [\"uav\"]"
-            )
+            ) from None
         name = props.get("name")
         zones.append(StartZone(str(name) if name not in (None, "") else f"zone-{i}", rt, geom, src))
     _check_lonlat(zones)
@@ -143,16 +138,12 @@ def parse_start_zones(obj: Any, *, crs: str | None = None) -> list[StartZone]:
 
 
 def _check_lonlat(zones: Sequence[StartZone]) -> None:
-    import pyproj
-
     for z in zones:
-        if pyproj.CRS.from_user_input(z.crs).is_geographic:
-            x0, y0, x1, y1 = z.geometry.bounds
-            if x0 < -180 or x1 > 180 or y0 < -90 or y1 > 90:
-                raise CRSError(
-                    f"start zone {z.name!r} has coordinates outside lon/lat range; GeoJSON positions are "
-                    "[lon, lat] in CRS84, or add a 'crs' member naming their projected CRS"
-                )
+        if outside_lonlat(z.geometry, z.crs):
+            raise CRSError(
+                f"start zone {z.name!r} has coordinates outside lon/lat range; GeoJSON positions are "
+                "[lon, lat] in CRS84, or add a 'crs' member naming their projected CRS"
+            )
 
 
 def simple_parts(geom: Any) -> list[Any]:

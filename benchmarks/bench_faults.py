@@ -51,7 +51,6 @@ from service.jobs.store import JobStore  # noqa: E402
 from service.processes.sleep import EXECUTIONS_LOG  # noqa: E402
 from service.settings import Settings  # noqa: E402
 
-TERMINAL = {"successful", "failed", "dismissed"}
 TIMINGS = {
     # a job silent for 4 s is rerun; lost broker messages are sent again after 5 s; a worker idle for 12 s
     # while jobs wait restarts itself

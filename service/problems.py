@@ -144,6 +144,16 @@ def validation_errors(errors: Iterable[Mapping[str, Any]], prefix: str = "") -> 
     """``[{field, message}]`` of pydantic-style error dicts, field names dotted and put under ``prefix``."""
     out = []
     for e in errors:
+        if e.get("type") == "json_invalid":  # FastAPI's decode error: loc is ("body", character position)
+            loc = tuple(e.get("loc", ()))
+            where = f" at character {loc[-1]}" if loc and isinstance(loc[-1], int) else ""
+            reason = (e.get("ctx") or {}).get("error", "")
+            out.append({
+                "field": "(body)",
+                "message": f"the request body is not JSON{where}: {reason or e.get('msg', '')}; send a JSON document "
+                "(RFC 8259: no NaN or Infinity; nesting at most 1024 deep)",
+            })  # fmt: skip
+            continue
         name = _loc_to_field(e.get("loc", ()))
         if prefix and not name.startswith(prefix):
             name = f"{prefix}.{name}" if name != "(root)" else prefix

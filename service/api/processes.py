@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import functools
 from typing import Annotated, Any
 
+import anyio.to_thread
 from fastapi import APIRouter, Depends, Header, Path, Request, Response
 from pydantic import BaseModel, ValidationError
 
@@ -22,15 +24,19 @@ from service.api.models import (
     ProcessSummary,
     StatusInfo,
 )
+from service.api.routing import JSONBodyRoute
 from service.jobs.store import JobStore
 from service.problems import invalid_field, invalid_input
 from service.processes import Process, all_processes, get_process
+from service.processes.base import stored_inputs
 from service.processes.information_map import INFORMATION_MAP
 from service.processes.plan_search import PLAN_SEARCH
 from service.settings import Settings
 from service.workers.dispatch import Dispatcher
 
-router = APIRouter(prefix="/processes", tags=["processes"], dependencies=[Depends(get_owner)])
+router = APIRouter(
+    prefix="/processes", tags=["processes"], dependencies=[Depends(get_owner)], route_class=JSONBodyRoute
+)
 _PROBLEMS: dict[int | str, dict[str, Any]] = {
     401: {"model": ProblemDetails, "description": "missing or invalid API key"},
     404: {"model": ProblemDetails, "description": "no such process"},
@@ -91,6 +97,30 @@ _EXECUTE_RESPONSES: dict[int | str, dict[str, Any]] = {
 }
 
 
+async def _execute_in_thread(
+    p: Process[Any],
+    inputs: BaseModel,
+    request: Request,
+    response: Response,
+    settings: Settings,
+    store: JobStore,
+    dispatcher: Dispatcher,
+    owner: str,
+    idempotency_key: str | None,
+) -> StatusInfo:
+    """:func:`_execute` in a thread of the app's execution limiter (``ERGOSAR_EXECUTION_THREADS`` at once).
+
+    Checking a submission is CPU-bound Python: with FastAPI's forty threads, thirty-two submissions at once
+    would share the interpreter lock with each other and with the event loop, and every one of them (and
+    every status poll) would wait for all; two at a time finish sooner and leave the loop its share.
+    """
+    call = functools.partial(
+        _execute, p, inputs, request, response, settings, store, dispatcher, owner, idempotency_key
+    )
+    limiter: anyio.CapacityLimiter = request.app.state.execution_limiter
+    return await anyio.to_thread.run_sync(call, limiter=limiter)
+
+
 def _execute(
     p: Process[Any],
     inputs: BaseModel,
@@ -110,7 +140,7 @@ def _execute(
 
     if p.check is not None:
         p.check(inputs, raster_info, settings)
-    stored = inputs.model_dump(mode="json", exclude_unset=False)
+    stored = stored_inputs(inputs)
     job, created = store.create_job(p.id, stored, owner=owner, idempotency_key=idempotency_key)
     if created:
         dispatcher.submit(job.id)
@@ -129,7 +159,7 @@ def _execute(
     summary="Plan a search for detection or ergodic coverage (asynchronously)",
     responses=_EXECUTE_RESPONSES,
 )
-def execute_plan_search(
+async def execute_plan_search(
     body: PlanSearchExecution,
     request: Request,
     response: Response,
@@ -144,7 +174,9 @@ def execute_plan_search(
 
     Every execution is asynchronous (``Preference-Applied: respond-async``).
     """
-    return _execute(PLAN_SEARCH, body.inputs, request, response, settings, store, dispatcher, owner, idempotency_key)
+    return await _execute_in_thread(
+        PLAN_SEARCH, body.inputs, request, response, settings, store, dispatcher, owner, idempotency_key
+    )
 
 
 @router.post(
@@ -155,7 +187,7 @@ def execute_plan_search(
     summary="Prepare the information map (asynchronously)",
     responses=_EXECUTE_RESPONSES,
 )
-def execute_information_map(
+async def execute_information_map(
     body: InformationMapExecution,
     request: Request,
     response: Response,
@@ -167,7 +199,7 @@ def execute_information_map(
     prefer: Prefer = None,
 ) -> StatusInfo:
     """Validate the inputs, store the job, dispatch it and answer 201 with ``Location: /jobs/{jobID}``."""
-    return _execute(
+    return await _execute_in_thread(
         INFORMATION_MAP, body.inputs, request, response, settings, store, dispatcher, owner, idempotency_key
     )
 
@@ -179,7 +211,7 @@ def execute_information_map(
     name="execute_process",
     include_in_schema=False,
 )
-def execute_process(
+async def execute_process(
     process_id: ProcessIdPath,
     body: ExecuteRequest,
     request: Request,
@@ -202,4 +234,4 @@ def execute_process(
         inputs = p.inputs_model.model_validate(body.inputs)
     except ValidationError as exc:
         raise invalid_input(exc, "inputs") from exc
-    return _execute(p, inputs, request, response, settings, store, dispatcher, owner, idempotency_key)
+    return await _execute_in_thread(p, inputs, request, response, settings, store, dispatcher, owner, idempotency_key)

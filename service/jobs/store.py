@@ -21,7 +21,6 @@ All times are naive UTC ``datetime`` objects in the database and timezone-aware 
 from __future__ import annotations
 
 import hashlib
-import json
 import logging
 import threading
 import time
@@ -37,6 +36,7 @@ from sqlalchemy.engine import Engine
 from sqlalchemy.exc import IntegrityError
 
 from geo import RasterInfo
+from service import json_codec
 from service.problems import IDEMPOTENCY_CONFLICT, WORKER_LOST, ServiceError
 
 logger = logging.getLogger("ergosar.store")
@@ -113,8 +113,7 @@ def _aware(value: datetime | None) -> datetime | None:
 
 def request_hash(process_id: str, inputs: Any) -> str:
     """Return a stable hash of an execution request (process and canonical JSON of the inputs)."""
-    blob = json.dumps({"process": process_id, "inputs": inputs}, sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(blob.encode()).hexdigest()
+    return hashlib.sha256(json_codec.canonical({"process": process_id, "inputs": inputs})).hexdigest()
 
 
 @dataclass(frozen=True)
@@ -183,6 +182,17 @@ _SUMMARY_COLUMNS = [c for c in jobs_table.c if c.name not in ("results", "inputs
 """What status documents need: everything but the (large) inputs and results."""
 
 
+def _get_job_statement(with_results: bool, by_owner: bool) -> sa.Select[Any]:
+    stmt = sa.select(*(list(jobs_table.c) if with_results else _SUMMARY_COLUMNS))
+    stmt = stmt.where(jobs_table.c.id == sa.bindparam("job_id"))
+    return stmt.where(jobs_table.c.owner == sa.bindparam("owner")) if by_owner else stmt
+
+
+_GET_JOB = {(w, o): _get_job_statement(w, o) for w in (False, True) for o in (False, True)}
+"""The statements of :meth:`JobStore.get_job`, made once: clients poll it, and SQLAlchemy memoises a
+statement object's cache key, so a poll neither builds nor keys a statement again."""
+
+
 def _sqlite_pragmas(dbapi_connection: Any, _record: Any) -> None:
     cursor = dbapi_connection.cursor()
     cursor.execute("PRAGMA journal_mode=WAL")
@@ -201,7 +211,11 @@ def make_engine(url: str, *, schema: str | None = None) -> Engine:
     schema
         PostgreSQL schema for the tables (unqualified tables are translated into it).
     """
-    kwargs: dict[str, Any] = {"isolation_level": "AUTOCOMMIT"}
+    kwargs: dict[str, Any] = {
+        "isolation_level": "AUTOCOMMIT",
+        "json_serializer": json_codec.dumps,
+        "json_deserializer": json_codec.loads_stored,
+    }
     if url.startswith("sqlite"):
         kwargs["connect_args"] = {"timeout": 30, "check_same_thread": False}
     else:
@@ -362,12 +376,10 @@ class JobStore:
 
         With ``with_results=False`` only the status is read: ``inputs`` is empty and ``results`` None.
         """
-        cols = list(jobs_table.c) if with_results else _SUMMARY_COLUMNS
-        stmt = sa.select(*cols).where(jobs_table.c.id == job_id)
-        if owner is not None:
-            stmt = stmt.where(jobs_table.c.owner == owner)
+        stmt = _GET_JOB[(with_results, owner is not None)]
+        params = {"job_id": job_id} if owner is None else {"job_id": job_id, "owner": owner}
         with self.engine.connect() as conn:
-            row = conn.execute(stmt).mappings().first()
+            row = conn.execute(stmt, params).mappings().first()
         if row is None:
             return None
         return JobRecord.from_row(row)

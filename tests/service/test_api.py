@@ -4,6 +4,7 @@ uploads, job life cycle, idempotency, dismissal, authentication."""
 from __future__ import annotations
 
 import io
+import json
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -12,7 +13,7 @@ import httpx
 import numpy as np
 import pytest
 from pyproj import Transformer
-from service_testkit import ORTHOPHOTO, Server, base_env, scene_inputs, upload, wait_status, wait_until
+from service_testkit import DATA, ORTHOPHOTO, Server, base_env, scene_inputs, upload, wait_status, wait_until
 
 pytestmark = pytest.mark.e2e
 PROBLEM = "application/problem+json"
@@ -154,6 +155,23 @@ def test_malformed_body_is_a_problem(client: httpx.Client) -> None:
     r = client.post("/processes/sleep/execution", content=b"{not json", headers={"Content-Type": "application/json"})
     _problem(r, 422)
     _problem(client.post("/processes/sleep/execution", json={"inputs": {}, "response": "raw"}), 422)
+
+
+@pytest.mark.parametrize(
+    "body",
+    [
+        b'{"inputs": {"seconds": NaN}}',  # not JSON (RFC 8259), though Python's json reads it
+        b'{"inputs": {"seconds": Infinity}}',
+        b'{"inputs": ' * 2000 + b"{}" + b"}" * 2000,  # nested deeper than 1024 levels
+        b'{"inputs": {"seconds": 0}} trailing',
+    ],
+    ids=["nan", "infinity", "deep-nesting", "trailing-data"],
+)
+def test_bodies_that_are_not_json_are_422_naming_the_position(client: httpx.Client, body: bytes) -> None:
+    r = client.post("/processes/plan-search/execution", content=body, headers={"Content-Type": "application/json"})
+    problem = _problem(r, 422)
+    assert problem["errors"] == [{"field": "(body)", "message": problem["detail"].split(": ", 1)[1]}], problem
+    assert "the request body is not JSON at character" in problem["detail"], problem
 
 
 def test_upload_validation(client: httpx.Client, server: Server) -> None:
@@ -354,3 +372,22 @@ def test_a_start_zone_inside_a_no_go_zone_is_422_and_no_job(client: httpx.Client
         {"field": "inputs.no_go_zones.features.0", "message": "no-go zone 'flooded road': " + body["detail"]}
     ]
     assert client.get("/jobs", params={"limit": 1}).json()["numberMatched"] == before, "no job was stored"
+
+
+def test_stored_inputs_are_the_json_dump_of_the_inputs() -> None:
+    from service.processes.base import stored_inputs
+    from service.processes.inputs import PlanSearchInputs
+
+    damage = json.loads((DATA / "atlanta" / "buildings.geojson").read_text())
+    inputs = PlanSearchInputs.model_validate({
+        "orthomosaic": {"href": "/rasters/r1"},
+        "damage": damage,
+        "start_zones": {"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"name": "a"},
+            "geometry": {"type": "Polygon", "coordinates": [[[0, 0], [1, 0], [1, 1], [0, 0]]]}}]},
+        "team": [{"name": "uav", "count": 1, "motion": {"model": "integrator", "max_speed": 5.0}}],
+        "horizon_s": 10,
+    })  # fmt: skip
+    stored = stored_inputs(inputs)
+    assert stored == inputs.model_dump(mode="json", exclude_unset=False)
+    assert list(stored) == list(PlanSearchInputs.model_fields)
+    assert stored["damage"] is inputs.damage  # passed through, not re-serialised

@@ -60,6 +60,18 @@ def test_create_and_idempotency(store: JobStore) -> None:
         store.create_job("sleep", {"seconds": 2}, owner="o", idempotency_key="k1")
 
 
+def test_inputs_round_trip_and_the_request_hash_ignores_key_order(store: JobStore) -> None:
+    inputs = {"b": [1.5, -2, None, True], "a": {"y": "é ✓", "x": {"1": 1e-7, "2": 12345678901234567}}}
+    job, _ = store.create_job("sleep", inputs, owner="o", idempotency_key="k-order")
+    got = store.get_job(job.id, owner="o", with_results=True)
+    assert got is not None and got.inputs == inputs
+    reordered = {"a": {"x": {"2": 12345678901234567, "1": 1e-7}, "y": "é ✓"}, "b": [1.5, -2, None, True]}
+    again, created = store.create_job("sleep", reordered, owner="o", idempotency_key="k-order")
+    assert not created and again.id == job.id
+    with pytest.raises(IdempotencyConflictError):
+        store.create_job("sleep", {**inputs, "b": [1.5, -2, None, False]}, owner="o", idempotency_key="k-order")
+
+
 def test_concurrent_idempotent_creates_make_one_job(store: JobStore) -> None:
     ids: list[str] = []
     lock = threading.Lock()

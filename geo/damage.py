@@ -44,7 +44,7 @@ from rasterio.features import rasterize as _rio_rasterize
 from shapely.geometry import shape as _shape
 
 from geo.errors import CRSError, InvalidGeometryError
-from geo.georef import crs_string, transform_xy
+from geo.georef import crs_string, is_geographic, transform_xy
 
 DAMAGE_CLASSES: tuple[str, ...] = (
     "destroyed",
@@ -186,9 +186,7 @@ def robot_types_property(value: Any, *, non_empty: bool = False) -> tuple[str, .
 
 def outside_lonlat(geometry: Any, crs: str) -> bool:
     """Whether ``geometry`` (in ``crs``) is in a geographic CRS with bounds outside [-180, 180] x [-90, 90]."""
-    import pyproj
-
-    if not pyproj.CRS.from_user_input(crs).is_geographic:
+    if not is_geographic(crs):
         return False
     x0, y0, x1, y1 = geometry.bounds
     return bool(x0 < -180 or x1 > 180 or y0 < -90 or y1 > 90)
@@ -215,13 +213,13 @@ def geojson_crs(obj: Mapping[str, Any], default: str = "EPSG:4326") -> str:
     if "CRS84" in str(name).upper():
         return "EPSG:4326"
     try:
-        return crs_string(pyproj.CRS.from_user_input(str(name)))
+        return crs_string(str(name))
     except (pyproj.exceptions.CRSError, CRSError) as exc:
         raise CRSError(f"the GeoJSON 'crs' member names an unknown CRS {str(name)[:80]!r}; use an EPSG URN") from exc
 
 
 def _is_lonlat(crs: str) -> bool:
-    return bool(pyproj.CRS.from_user_input(crs).is_geographic)
+    return is_geographic(crs)
 
 
 def _ring_from_points(points: Any, kx: str, ky: str) -> list[tuple[float, float]] | None:
@@ -279,7 +277,8 @@ _SHAPE_ERRORS = (ValueError, TypeError, AttributeError, IndexError, KeyError, sh
 def safe_shape(g: Mapping[str, Any]) -> Any:
     """``shapely.geometry.shape`` that returns ``None`` instead of raising on malformed coordinates."""
     try:
-        geom = _shape(g)
+        with np.errstate(invalid="ignore"):  # NaN coordinates: refused below, not warned about
+            geom = _shape(g)
     except _SHAPE_ERRORS:
         return None
     try:
@@ -303,28 +302,68 @@ def _fast_polygon(g: Mapping[str, Any]) -> Any:
     return shapely.polygons(ring[:, :2])
 
 
+def _simple_rings(feats: list[Any]) -> list[Any] | None:
+    """Every feature's exterior ring when all are hole-free GeoJSON Polygons of finite 2-D or 3-D points
+    (``None`` otherwise: the caller parses feature by feature).
+
+    A damage file is usually just that, and one ``linearrings`` call for all of them costs a tenth of one
+    call per polygon (a submission's check parses the whole file).
+    """
+    rings = []
+    for f in feats:
+        g = f.get("geometry") if isinstance(f, dict) else None
+        coords = g.get("coordinates") if isinstance(g, dict) and g.get("type") == "Polygon" else None
+        if not isinstance(coords, list) or len(coords) != 1 or not isinstance(coords[0], list) or len(coords[0]) < 4:
+            return None
+        rings.append(coords[0])
+    return rings
+
+
+def _polygons_of_rings(rings: list[Any]) -> list[Any] | None:
+    """Shapely polygons of GeoJSON rings (lists of ``[x, y]`` or ``[x, y, z]``), or ``None`` when the points
+    are not all finite numbers of one dimension.
+    """
+    try:
+        points = np.asarray([p for ring in rings for p in ring], dtype=np.float64)
+    except (ValueError, TypeError):
+        return None
+    if points.ndim != 2 or points.shape[1] not in (2, 3) or not np.isfinite(points).all():
+        return None
+    indices = np.repeat(np.arange(len(rings)), [len(r) for r in rings])
+    try:
+        polys = shapely.polygons(shapely.linearrings(points[:, :2], indices=indices))
+    except (ValueError, shapely.errors.GEOSException):
+        return None
+    return list(polys)
+
+
 def _parse_geojson(
     obj: Mapping[str, Any], crs: str, label_property: str | None
 ) -> tuple[list[tuple[Any, str, object]], Counter[str]]:
     feats = [obj] if obj.get("type") == "Feature" else obj.get("features")
     if not isinstance(feats, list):
         raise InvalidGeometryError("the GeoJSON FeatureCollection has no 'features' array")
+    rings = _simple_rings(feats)
+    batch = _polygons_of_rings(rings) if rings else None
     out: list[tuple[Any, str, object]] = []
     drops: Counter[str] = Counter()
-    for f in feats:
-        if not isinstance(f, dict) or not isinstance(f.get("geometry"), dict):
-            drops["dropped_malformed"] += 1
-            continue
-        g = f["geometry"]
-        if g.get("type") not in ("Polygon", "MultiPolygon"):
-            drops["dropped_non_polygon"] += 1
-            continue
-        geom = _fast_polygon(g)
-        if geom is None:
-            geom = safe_shape(g)
-        if geom is None:
-            drops["dropped_malformed"] += 1
-            continue
+    for i, f in enumerate(feats):
+        if batch is not None:
+            geom = batch[i]
+        else:
+            if not isinstance(f, dict) or not isinstance(f.get("geometry"), dict):
+                drops["dropped_malformed"] += 1
+                continue
+            g = f["geometry"]
+            if g.get("type") not in ("Polygon", "MultiPolygon"):
+                drops["dropped_non_polygon"] += 1
+                continue
+            geom = _fast_polygon(g)
+            if geom is None:
+                geom = safe_shape(g)
+            if geom is None:
+                drops["dropped_malformed"] += 1
+                continue
         props = f.get("properties")
         props = props if isinstance(props, dict) else {}
         label: object = None

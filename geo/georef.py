@@ -37,15 +37,34 @@ def crs_string(crs: Any) -> str:
     ----------
     crs
         Anything :func:`pyproj.CRS.from_user_input` accepts (a rasterio CRS, ``"EPSG:32615"``, WKT, ...).
+        Text is looked up in a cache: every job submission names the same few CRSs, and building a
+        :class:`pyproj.CRS` costs about 0.1 ms.
     """
+    return _crs_string_of_text(crs if isinstance(crs, str) else crs.to_wkt() if hasattr(crs, "to_wkt") else str(crs))
+
+
+@lru_cache(maxsize=256)
+def _crs_string_of_text(text: str) -> str:
     try:
-        c = pyproj.CRS.from_user_input(crs.to_wkt() if hasattr(crs, "to_wkt") else crs)
+        c = pyproj.CRS.from_user_input(text)
     except pyproj.exceptions.CRSError as exc:
-        raise CRSError(f"unknown coordinate reference system {str(crs)[:80]!r}: give an EPSG code") from exc
+        raise CRSError(f"unknown coordinate reference system {text[:80]!r}: give an EPSG code") from exc
     code = c.to_epsg(min_confidence=100)
     if code is not None:
         return f"EPSG:{code}"
     return str(c.to_wkt())
+
+
+@lru_cache(maxsize=256)
+def is_geographic(crs: str) -> bool:
+    """Whether ``crs`` (text pyproj reads: ``"EPSG:4326"``, WKT, a URN) is geographic (degrees); cached.
+
+    Raises
+    ------
+    pyproj.exceptions.CRSError
+        When pyproj does not know the CRS.
+    """
+    return bool(pyproj.CRS.from_user_input(crs).is_geographic)
 
 
 def metres_per_unit(crs: str) -> float:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, Path, Query, Request
-from fastapi.responses import JSONResponse
+from fastapi.responses import Response
 from pydantic import StringConstraints
 
 from service.api.deps import JobStoreDep, OwnerDep, get_owner
@@ -104,12 +104,12 @@ def find_job(store: JobStore, job_id: str, owner: str, *, with_results: bool = F
 
 
 @router.get("/{job_id}", response_model=StatusInfo, name="get_job", summary="Job status", responses=PROBLEMS)
-async def get_job(job_id: JobIdPath, request: Request, store: JobStoreDep, owner: OwnerDep) -> JSONResponse:
+async def get_job(job_id: JobIdPath, request: Request, store: JobStoreDep, owner: OwnerDep) -> Response:
     """Return a job's status document (progress 0-100, message, timestamps, links)."""
     # Clients poll this, so it runs on the event loop: one primary-key read (WAL readers never wait for
     # writers) costs less than the hop to the thread pool, and the document is serialised once.
     job = find_job(store, job_id, owner)
-    return JSONResponse(status_info(request, job).model_dump(mode="json"))
+    return Response(status_info(request, job).model_dump_json(), media_type="application/json")
 
 
 @router.delete("/{job_id}", response_model=StatusInfo, name="dismiss_job", summary="Dismiss a job", responses=PROBLEMS)

@@ -131,6 +131,20 @@ def _referenced_defs(node: Any, defs: dict[str, Any]) -> dict[str, Any]:
     return found
 
 
+def stored_inputs(inputs: BaseModel) -> dict[str, Any]:
+    """The inputs as a job stores them: the JSON of every field, defaults included (field order kept).
+
+    Fields typed ``Any`` (the inline damage and buildings files) hold decoded JSON already and are copied
+    as they are: pydantic would walk a damage file's thousands of coordinates to infer their types again.
+    """
+    fields = type(inputs).model_fields
+    raw = {name for name, field in fields.items() if field.annotation is Any}
+    dumped = inputs.model_dump(mode="json", exclude_unset=False, exclude=raw)
+    return {
+        name: getattr(inputs, name) if name in raw else dumped[name] for name in fields if name in raw or name in dumped
+    }
+
+
 def to_jsonable(obj: Any) -> Any:
     """Return ``obj`` as plain JSON data (numpy arrays and scalars, dataclasses, models; NaN -> None)."""
     if obj is None or isinstance(obj, bool | str | int):

@@ -183,3 +183,41 @@ def test_lahaina_invalid_polygon_repaired_and_vocabulary_mapped() -> None:
     assert ds.report["read"] == 106 and ds.report["repaired"] == 1 and len(ds.geometries) == 106
     assert ds.report["classes"] == {"no_damage": 44, "major_damage": 35, "background": 27}
     assert all(g.is_valid for g in ds.geometries)
+
+
+@pytest.mark.parametrize(
+    "odd",
+    [
+        None,  # every feature a simple 2-D polygon: one batch
+        [[-93.0, 0.0, 5.0], [-92.9999, 0.0, 5.0], [-92.9999, 0.0001, 5.0], [-93.0, 0.0, 5.0]],  # 3-D beside 2-D
+        [[-93.0, 0.0], [-92.9999, 0.0], [-92.9999, float("nan")], [-93.0, 0.0]],  # a non-finite point
+        [[-93.0, 0.0], [-92.9999, 0.0], [-92.9999, "x"], [-93.0, 0.0]],  # a string
+        [[-93.0, 0.0], [-92.9999, 0.0], [-93.0, 0.0]],  # too few points
+    ],
+    ids=["batch", "mixed-3d", "nan", "string", "short-ring"],
+)
+def test_polygons_read_in_one_batch_or_one_by_one_are_the_same(odd: list[list[Any]] | None) -> None:
+    rng = np.random.default_rng(3)
+    feats = []
+    for i in range(12):
+        x, y = -93.0 + 0.001 * i, 0.001 * i
+        ring = [[x, y], [x + 0.0005, y], [x + 0.0005 + 1e-5 * rng.random(), y + 0.0004], [x, y + 0.0004], [x, y]]
+        feats.append(_poly(ring, damage="destroyed" if i % 2 else "no-damage"))
+    if odd is not None:
+        feats.insert(5, _poly(odd, damage="minor-damage"))
+    ds = read_damage(_fc(feats), target_crs="EPSG:32615")
+    expected: list[Any] = []
+    drops = {"dropped_malformed": 0, "dropped_invalid": 0, "dropped_non_polygon": 0}
+    for f in feats:  # the same file read feature by feature
+        try:
+            alone = read_damage(_fc([f]), target_crs="EPSG:32615")
+        except InvalidGeometryError:
+            drops["dropped_malformed"] += 1
+            continue
+        expected += list(alone.geometries)
+        for key in drops:
+            drops[key] += alone.report[key]
+    assert len(ds.geometries) == len(expected) == len(feats) - (odd is not None and len(odd[0]) == 2)
+    for got, want in zip(ds.geometries, expected, strict=True):
+        assert shapely.equals_exact(got, want, tolerance=1e-6)
+    assert {key: ds.report[key] for key in drops} == drops

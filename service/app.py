@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import gc
 import logging
 import time
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
+import anyio
 import sqlalchemy as sa
 from fastapi import FastAPI, Request
 from fastapi.middleware.cors import CORSMiddleware
@@ -71,6 +73,26 @@ def _open_store(settings: Settings) -> JobStore:
             time.sleep(1.0)
 
 
+GC_THRESHOLD_GEN0 = 20_000
+"""Allocations between two young-generation collections (Python's default is 700)."""
+
+
+def tune_gc_for_serving() -> None:
+    """Keep the collector's pauses short in an API process: call once the app is made, before serving.
+
+    What start-up made (the app, its models, the libraries' module objects: some 150,000 objects) moves
+    out of the collector's view, and the young objects are collected less often.
+
+    Without this a full collection walks every object the process ever made and held a status poll for up
+    to 100 ms on a busy machine; a request decoding a damage file allocates thousands of lists, which at
+    Python's default threshold set off a young collection every 700 of them.
+    """
+    gc.collect()
+    gc.freeze()
+    _, gen1, gen2 = gc.get_threshold()
+    gc.set_threshold(GC_THRESHOLD_GEN0, gen1, gen2)
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     """Return the ergosar API for ``settings`` (default: :func:`get_settings`).
 
@@ -92,6 +114,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.store = store
         app.state.artifacts = artifacts
         app.state.dispatcher = dispatcher
+        app.state.execution_limiter = anyio.CapacityLimiter(settings.execution_threads)
         logger.info("ergosar API ready (%s mode, %d workers)", dispatcher.mode, dispatcher.worker_count)
         try:
             yield
@@ -142,4 +165,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
 def app_from_env() -> FastAPI:
     """App factory for ``uvicorn --factory`` (one per API process): settings from the environment."""
-    return create_app(get_settings())
+    app = create_app(get_settings())
+    tune_gc_for_serving()
+    return app

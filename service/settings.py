@@ -35,6 +35,13 @@ class Settings(BaseSettings):
     celery_queue: str = Field(default="ergosar", min_length=1, description="Celery queue the jobs go to")
     workers: int | None = Field(default=None, ge=1, le=256, description="local worker processes; default cores")
     api_workers: int = Field(default=1, ge=1, le=64, description="HTTP server processes of `ergosar serve`")
+    execution_threads: int = Field(
+        default=2,
+        ge=1,
+        le=64,
+        description="threads of an API process that check and store job submissions at once (CPU-bound work: "
+        "more threads than cores only make every submission wait longer for the interpreter lock)",
+    )
     external_pool: bool = Field(
         default=False, description="internal: the local workers belong to the parent `ergosar serve` process"
     )

@@ -31,7 +31,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the API until interrupted; returns 0."""
     import uvicorn
 
-    from service.app import create_app
+    from service.app import create_app, tune_gc_for_serving
     from service.settings import get_settings
 
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
@@ -39,19 +39,28 @@ def run(args: argparse.Namespace) -> int:
     processes = args.api_workers or settings.api_workers
     common: dict[str, Any] = {"host": args.host, "port": args.port, "log_level": args.log_level}
     if processes == 1:
-        uvicorn.run(create_app(settings), timeout_graceful_shutdown=15, **common)
+        app = create_app(settings)
+        tune_gc_for_serving()
+        uvicorn.run(app, timeout_graceful_shutdown=15, **common)
         return 0
-    return _serve_multiprocess(settings, processes, common)
+    return _serve_multiprocess(settings, processes, args.host, args.port, args.log_level)
 
 
-def _serve_multiprocess(settings: Settings, processes: int, common: dict[str, Any]) -> int:
-    """Several uvicorn processes; in embedded mode this process owns the one local worker pool."""
+def _serve_multiprocess(settings: Settings, processes: int, host: str, port: int, log_level: str) -> int:
+    """Several API processes (one ``SO_REUSEPORT`` socket each on Linux, else uvicorn's ``--workers``).
+
+    In embedded mode this process owns the one local worker pool. Returns the exit status.
+    """
     import uvicorn
 
+    from ergosar.cli.api_processes import port_in_use, reuse_port_supported, run_api_processes
     from service.jobs.artifacts import ArtifactStore
     from service.jobs.store import JobStore
     from service.workers.local import LocalDispatcher
 
+    if port_in_use(host, port):
+        logging.getLogger("ergosar.serve").error("%s:%d is already in use: stop the other server", host, port)
+        return 1
     pool = None
     if not settings.distributed:
         settings.data_dir.mkdir(parents=True, exist_ok=True)
@@ -63,8 +72,11 @@ def _serve_multiprocess(settings: Settings, processes: int, common: dict[str, An
         pool.start()
         os.environ["ERGOSAR_EXTERNAL_POOL"] = "1"
     try:
-        uvicorn.run("service.app:app_from_env", factory=True, workers=processes, **common)
+        if reuse_port_supported():
+            return run_api_processes(processes, host, port, log_level)
+        app = "service.app:app_from_env"
+        uvicorn.run(app, factory=True, workers=processes, host=host, port=port, log_level=log_level)
+        return 0
     finally:
         if pool is not None:
             pool.stop()
-    return 0

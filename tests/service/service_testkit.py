@@ -104,17 +104,21 @@ def base_env(extra: dict[str, str]) -> dict[str, str]:
 
 
 class Server:
-    """``ergosar serve`` on a free port (started with :meth:`start`, restartable)."""
+    """``ergosar serve`` on a free port (started with :meth:`start`, restartable); ``api_workers``: its
+    ``--api-workers`` (default: the settings' ``ERGOSAR_API_WORKERS``)."""
 
-    def __init__(self, env: dict[str, str], workdir: Path) -> None:
+    def __init__(self, env: dict[str, str], workdir: Path, api_workers: int | None = None) -> None:
         self.env = env
         self.workdir = workdir
+        self.api_workers = api_workers
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         self.proc: Proc | None = None
 
     def start(self, timeout: float = 60) -> Server:
         args = [sys.executable, "-m", "ergosar", "serve", "--port", str(self.port), "--log-level", "info"]
+        if self.api_workers is not None:
+            args += ["--api-workers", str(self.api_workers)]
         self.proc = Proc(args, self.env, self.workdir / f"server-{self.port}.log")
 
         def _up() -> bool:

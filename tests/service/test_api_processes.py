@@ -1,0 +1,88 @@
+"""``ergosar serve --api-workers N``: N API processes, each with its own SO_REUSEPORT socket on one port.
+
+Embedded mode (the local pool in the supervisor), the sleep test process: jobs run, a killed API process
+is replaced while the other one answers, the port cannot be taken twice, SIGTERM stops every process.
+Linux only (``/proc``, and the kernel that balances SO_REUSEPORT sockets), as CI is.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import httpx
+from service_testkit import Server, base_env, wait_status, wait_until
+
+
+def api_children(supervisor: int) -> set[int]:
+    """The pids of the API server processes (``multiprocessing`` spawn children) of ``supervisor``."""
+    out = set()
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+            cmdline = (entry / "cmdline").read_bytes()
+        except OSError:
+            continue
+        ppid = int(stat.rsplit(")", 1)[1].split()[1])
+        if ppid == supervisor and b"spawn_main" in cmdline:
+            out.add(int(entry.name))
+    return out
+
+
+def alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    stat = Path(f"/proc/{pid}/stat")
+    return stat.exists() and stat.read_text().rsplit(")", 1)[1].split()[0] != "Z"
+
+
+def test_two_api_processes_serve_one_port(tmp_path: Path) -> None:
+    env = base_env({"ERGOSAR_DATA_DIR": str(tmp_path / "data"), "ERGOSAR_WORKERS": "1"})
+    server = Server(env, tmp_path, api_workers=2).start()
+    assert server.proc is not None
+    supervisor = server.proc.pid
+    try:
+
+        def two_without(gone: int = -1) -> set[int] | None:
+            kids = api_children(supervisor)
+            return kids if len(kids) == 2 and gone not in kids else None
+
+        first = wait_until(two_without, 60, "two API processes")
+
+        with server.client() as c:
+            r = c.post("/processes/sleep/execution", json={"inputs": {"seconds": 0}})
+            assert r.status_code == 201, r.text
+            wait_status(c, r.json()["jobID"], {"successful"}, 60)
+
+        # one API process dies: the other answers at once, and the supervisor starts a third
+        victim = min(first)
+        os.kill(victim, signal.SIGKILL)
+        for _ in range(20):  # new connections each time: the kernel spreads them over the live sockets
+            assert httpx.get(server.url + "/health", timeout=5).status_code == 200
+        now = wait_until(lambda: two_without(victim), 60, "a new API process in place of the killed one")
+        assert len(now & first) == 1
+
+        # the port is taken: a second server refuses to start instead of sharing it
+        second = subprocess.run(
+            [sys.executable, "-m", "ergosar", "serve", "--port", str(server.port), "--api-workers", "2"],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert second.returncode == 1
+        assert "already in use" in second.stdout + second.stderr
+
+        # SIGTERM: the supervisor stops its API processes and exits
+        server.proc.popen.terminate()
+        assert server.proc.popen.wait(timeout=60) == 0
+        wait_until(lambda: not any(alive(p) for p in now), 30, "the API processes to exit")
+    finally:
+        server.stop()

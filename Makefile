@@ -115,7 +115,10 @@ bench-geo: install
 	mkdir -p bench-results
 	$(PY) benchmarks/bench_geo.py --out bench-results/geo.md
 
+# the flat-out load comes from wrk (Debian's package, installed when missing: a C load generator leaves the
+# API the CPU that Python clients would take); about 25 minutes on 2 cores
 bench-service: install
+	command -v wrk >/dev/null || { apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q wrk; }
 	mkdir -p bench-results
 	$(PY) benchmarks/bench_service.py --out bench-results/service.md
 

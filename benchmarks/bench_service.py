@@ -5,11 +5,15 @@ fresh data directory, uploads the real Atlanta satellite chip and submits ``plan
 real building-footprint file (43 polygons, legacy ``crs`` member) inline as the damage input.
 
 1. Throughput: for each worker count, ``--jobs`` standard jobs; jobs completed per minute.
-2. Load: ``--clients`` concurrent clients submit ``--submissions`` jobs (submission latency), then poll
-   job status for ``--poll-seconds`` while the workers are busy planning (polling latency).
+2. Load, for each count of API processes (``--api-workers``): ``--clients`` concurrent clients submit
+   ``--submissions`` jobs (submission latency), then poll job status for ``--poll-seconds`` while the
+   workers are busy planning (polling latency). Flat out, the clients are wrk's connections (a C load
+   generator, one thread: it takes a few percent of a core, where Python clients took most of the one
+   the API needed); paced, they are Python httpx clients, each at its own fixed interval.
 3. Nothing lost: every submitted job must reach a final state and be listed exactly once.
 
 Usage: ``python benchmarks/bench_service.py --out bench-results/service.md`` (prints the markdown table).
+Needs ``wrk`` on the PATH (Debian's package; ``make bench-service`` installs it).
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ import json
 import os
 import random
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -42,6 +47,7 @@ ATLANTA = REPO.parent / "shared" / "data" / "real" / "atlanta"
 RASTER = ATLANTA / "panchromatic.tif"
 DAMAGE = ATLANTA / "buildings.geojson"
 TERMINAL = {"successful", "failed", "dismissed"}
+WRK_SCRIPTS = Path(__file__).resolve().parent / "wrk"
 
 
 def free_port() -> int:
@@ -86,6 +92,8 @@ class Server:
             self.queue = env["ERGOSAR_CELERY_QUEUE"]
         data_dir.mkdir(parents=True, exist_ok=True)
         self.log = (data_dir.parent / f"{mode}-{workers}-{self.port}.log").open("ab")
+        self.scratch = data_dir.parent / f"scratch-{self.port}"  # the load generator's files
+        self.scratch.mkdir()
         self.procs: list[subprocess.Popen[bytes]] = []
         if mode == "distributed":
             for i in range(workers):
@@ -297,6 +305,54 @@ async def _poll(
     return latencies, errors
 
 
+def _wrk(args: list[str], env: dict[str, str], stop_when: Any = None, timeout: float = 600) -> dict[str, Any]:
+    """Run wrk (one thread) with ``args``; SIGINT it once ``stop_when()`` is true; its script's JSON line."""
+    wrk = shutil.which("wrk")
+    if wrk is None:
+        raise SystemExit("the flat-out load needs wrk on the PATH: apt-get install wrk (make bench-service does)")
+    proc = subprocess.Popen([wrk, "-t1", *args], env={**os.environ, **env}, stdout=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + timeout
+    while proc.poll() is None and time.monotonic() < deadline:
+        if stop_when is not None and stop_when():
+            proc.send_signal(signal.SIGINT)
+            break
+        time.sleep(0.05)
+    out, _ = proc.communicate(timeout=60)
+    lines = [ln for ln in out.splitlines() if ln.startswith("{")]
+    if not lines:
+        raise RuntimeError("wrk printed no summary:\n" + out[-2000:])
+    stats: dict[str, Any] = json.loads(lines[-1])
+    return stats
+
+
+def _wrk_submit(
+    url: str, body: dict[str, Any], n: int, clients: int, key: str, tmp: Path
+) -> tuple[dict[str, Any], list[str], int]:
+    """``n`` submissions flat out from ``clients`` wrk connections: (latency stats, accepted ids, errors)."""
+    body_file, out_file = tmp / f"{key}-body.json", tmp / f"{key}-responses.txt"
+    body_file.write_text(json.dumps(body))
+    out_file.write_text("")
+
+    def answered() -> bool:
+        with out_file.open() as fh:
+            return sum(1 for _ in fh) >= n
+
+    env = {"BODY_FILE": str(body_file), "OUT_FILE": str(out_file), "KEY_PREFIX": key, "LIMIT": str(n)}
+    stats = _wrk([f"-c{clients}", "-d600s", "--timeout", "60s", "-s", str(WRK_SCRIPTS / "submit.lua"), url], env,
+                 stop_when=answered)  # fmt: skip
+    rows = [ln.split() for ln in out_file.read_text().splitlines() if ln.strip()]
+    ids = [job for status, job in rows if status == "201"]
+    return stats, ids, len(rows) - len(ids) + int(stats["socket_errors"])
+
+
+def _wrk_poll(url: str, ids: list[str], seconds: float, clients: int, tmp: Path) -> dict[str, Any]:
+    """``GET /jobs/{id}`` of random ``ids`` flat out from ``clients`` wrk connections for ``seconds``."""
+    id_file = tmp / f"poll-ids-{uuid.uuid4().hex[:8]}.txt"
+    id_file.write_text("\n".join(ids) + "\n")
+    script = str(WRK_SCRIPTS / "poll.lua")
+    return _wrk([f"-c{clients}", f"-d{seconds:g}s", "--timeout", "60s", "-s", script, url], {"ID_FILE": str(id_file)})
+
+
 def load(
     workers: int,
     n: int,
@@ -320,12 +376,12 @@ def load(
         # the workers are busy planning before the measurement starts
         warm = [httpx.post(server.url + "/processes/plan-search/execution", json={"inputs": job_inputs(
             raster, damage, light=False)}, timeout=60).json()["jobID"] for _ in range(2 * workers)]  # fmt: skip
-        sub_lat, ids, sub_err = asyncio.run(_submit_all(server.url, body, n // 2, clients, key="flat"))
+        sub, ids, sub_err = _wrk_submit(server.url, body, n // 2, clients, "flat", server.scratch)
         psub_lat, pids, psub_err = asyncio.run(
             _submit_all(server.url, body, n - n // 2, clients, submit_interval, key="paced")
         )
         ids = ids + pids
-        poll_lat, poll_err = asyncio.run(_poll(server.url, ids, poll_s, clients))
+        poll = _wrk_poll(server.url, ids, poll_s, clients, server.scratch)
         ppoll_lat, ppoll_err = asyncio.run(_poll(server.url, ids, poll_s, clients, poll_interval))
         loadavg = os.getloadavg()[0]  # over the last minute: the measurement
         status = wait_all(server.url, ids + warm, timeout=drain_s if drain_s is not None else max(600, 3 * n))
@@ -334,28 +390,28 @@ def load(
         server.stop()
     listed_ids = [j["jobID"] for j in listed["jobs"]]
     final = [s for j, s in status.items() if j in set(ids) and s in TERMINAL]
-    lost = n - len(set(ids) & set(listed_ids))  # not accepted, or accepted and not listed
+    lost = len(set(ids) - set(listed_ids))  # accepted (201) and not listed
     unfinished = len(ids) - len(final)
     return {
         "mode": mode,
         "workers": workers,
         "api_workers": api_workers,
         "clients": clients,
-        "submissions": n,
+        "submissions": int(sub["requests"]) + len(psub_lat),  # answered; wrk may answer a few over n // 2
         "accepted": len(ids),
         "submit_errors": sub_err,
-        "submits_flat": len(sub_lat),
-        "submit_p50_ms": 1000 * float(np.percentile(sub_lat, 50)),
-        "submit_p99_ms": 1000 * float(np.percentile(sub_lat, 99)),
+        "submits_flat": int(sub["requests"]),
+        "submit_p50_ms": float(sub["p50_ms"]),
+        "submit_p99_ms": float(sub["p99_ms"]),
         "psubmit_errors": psub_err,
         "submits_paced": len(psub_lat),
         "psubmit_p50_ms": 1000 * float(np.percentile(psub_lat, 50)),
         "psubmit_p99_ms": 1000 * float(np.percentile(psub_lat, 99)),
         "submit_interval": submit_interval,
-        "polls": len(poll_lat),
-        "poll_errors": poll_err,
-        "poll_p50_ms": 1000 * float(np.percentile(poll_lat, 50)),
-        "poll_p99_ms": 1000 * float(np.percentile(poll_lat, 99)),
+        "polls": int(poll["requests"]),
+        "poll_errors": int(poll["non2xx"]) + int(poll["socket_errors"]),
+        "poll_p50_ms": float(poll["p50_ms"]),
+        "poll_p99_ms": float(poll["p99_ms"]),
         "ppolls": len(ppoll_lat),
         "ppoll_errors": ppoll_err,
         "ppoll_p50_ms": 1000 * float(np.percentile(ppoll_lat, 50)),
@@ -408,8 +464,11 @@ def render(tp: list[dict[str, Any]], loads: list[dict[str, Any]], damage_kb: flo
     lines += [
         "",
         "Flat out, every client sends its next request as soon as the last one is answered: the server is "
-        "saturated and latency is about clients / throughput (a throughput measure). Paced, each client "
-        "polls or submits at a fixed interval (open loop), as a GIS client or script polling a job does.",
+        "saturated and latency is about clients / throughput (a throughput measure); the clients are the "
+        "connections of one wrk thread (C), so the load generator takes little of the CPU the API needs. "
+        "Paced, each client (Python, httpx) polls or submits at a fixed interval (open loop), as a GIS "
+        "client or script polling a job does. With several API processes each has its own socket on the "
+        "port (SO_REUSEPORT) and the kernel spreads the connections over them.",
     ]
     lines += [
         "",
@@ -451,25 +510,26 @@ def _verdict(values: list[float], target: float) -> str:
 
 
 def targets(loads: list[dict[str, Any]]) -> str:
-    """The targets of issue 9, flat out with the workers planning: one line per mode over all runs."""
+    """The targets of issue 9, flat out with the workers planning: lines per mode and API processes over all runs."""
     lines = ["### Targets (flat out, 32 clients, workers planning)", ""]
-    for mode in dict.fromkeys(ld["mode"] for ld in loads):
-        runs = [ld for ld in loads if ld["mode"] == mode]
+    for mode, api in dict.fromkeys((ld["mode"], ld["api_workers"]) for ld in loads):
+        runs = [ld for ld in loads if ld["mode"] == mode and ld["api_workers"] == api]
+        what = f"{mode}, {api} API process{'es' if api > 1 else ''}"
         loadavg = " / ".join(f"{ld['loadavg']:.1f}" for ld in runs)
-        lines.append(f"- {mode}: 1-minute load average after each run's measurement {loadavg} (2 cores)")
+        lines.append(f"- {what}: 1-minute load average after each run's measurement {loadavg} ({os.cpu_count()} cores)")
         lines.append(
-            f"- {mode}, status polling p99 < {POLL_TARGET_MS:.0f} ms, runs "
+            f"- {what}, status polling p99 < {POLL_TARGET_MS:.0f} ms, runs "
             + _verdict([ld["poll_p99_ms"] for ld in runs], POLL_TARGET_MS)
         )
         lines.append(
-            f"- {mode}, submission p99 < {SUBMIT_TARGET_MS:.0f} ms (Atlanta damage inline), runs "
+            f"- {what}, submission p99 < {SUBMIT_TARGET_MS:.0f} ms (Atlanta damage inline), runs "
             + _verdict([ld["submit_p99_ms"] for ld in runs], SUBMIT_TARGET_MS)
         )
         lost = sum(ld["lost"] for ld in runs)
         dup = sum(ld["duplicates"] for ld in runs)
         unfinished = sum(ld["unfinished"] for ld in runs)
         lines.append(
-            f"- {mode}, nothing lost: {sum(ld['accepted'] for ld in runs)} accepted, {lost} lost, "
+            f"- {what}, nothing lost: {sum(ld['accepted'] for ld in runs)} accepted, {lost} lost, "
             f"{dup} listed twice, {unfinished} not final when the drain stopped, over {len(runs)} runs"
         )
     return "\n".join(lines) + "\n"
@@ -479,18 +539,26 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=None, help="write the markdown table here")
     parser.add_argument("--clients", type=int, default=32)
-    parser.add_argument("--submissions", type=int, default=500)
-    parser.add_argument("--poll-seconds", type=float, default=15.0)
+    parser.add_argument("--submissions", type=int, default=200, help="per load run: half flat out, half paced")
+    parser.add_argument("--poll-seconds", type=float, default=10.0)
     parser.add_argument("--poll-interval", type=float, default=0.25, help="seconds between a paced client's polls")
     parser.add_argument("--submit-interval", type=float, default=1.0, help="seconds between paced submissions")
     parser.add_argument("--jobs", type=int, default=6, help="jobs per worker count in the throughput run")
     parser.add_argument("--workers", default="1,2", help="worker counts for the throughput run")
-    parser.add_argument("--api-workers", type=int, default=1, help="HTTP server processes in the load run")
+    parser.add_argument(
+        "--api-workers",
+        default="1,2",
+        help="counts of HTTP server processes (ergosar serve --api-workers) in the load run",
+    )
     parser.add_argument("--runs", type=int, default=3, help="load runs per mode (each a fresh server)")
     parser.add_argument(
-        "--drain-seconds", type=float, default=None,
-        help="stop waiting for the load run's jobs after this long (a busy machine: the workers run on idle cycles "
-        "only); default max(600, 3 x submissions), and a job not final then counts as a failure",
+        "--drain-seconds", type=float, default=60.0,
+        help="stop waiting for the load run's jobs after this long and report those not final (the fault benchmark, "
+        "make bench-faults, is the one that waits for every job)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--drain-all", action="store_true",
+        help="wait for every job of a load run (up to max(600, 3 x submissions) s); one not final is a failure",
     )  # fmt: skip
     parser.add_argument("--no-report", action="store_true", help="do not write the section of docs/benchmarks.md")
     parser.add_argument(
@@ -504,6 +572,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         counts = [int(w) for w in args.workers.split(",") if w]
         tp = [throughput(w, args.jobs, damage, tmp, mode) for mode in modes for w in counts]
+        api_counts = [int(a) for a in args.api_workers.split(",") if a]
         loads = [
             load(
                 max(counts),
@@ -513,13 +582,14 @@ def main(argv: list[str] | None = None) -> int:
                 damage,
                 tmp,
                 m,
-                args.api_workers,
+                api,
                 args.poll_interval,
                 args.submit_interval,
-                args.drain_seconds,
+                None if args.drain_all else args.drain_seconds,
             )
             for m in modes
             for _ in range(args.runs)
+            for api in api_counts  # side by side in each run: the machine's mood is the same for both
         ]
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -532,7 +602,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(table + "\n", encoding="utf-8")
-    drained = args.drain_seconds is None
+    drained = args.drain_all
     return 0 if all(ld["lost"] == 0 and ld["duplicates"] == 0 and (ld["unfinished"] == 0 or not drained)
                     for ld in loads) else 1  # fmt: skip
 

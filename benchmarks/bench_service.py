@@ -310,7 +310,8 @@ def _wrk(args: list[str], env: dict[str, str], stop_when: Any = None, timeout: f
     wrk = shutil.which("wrk")
     if wrk is None:
         raise SystemExit("the flat-out load needs wrk on the PATH: apt-get install wrk (make bench-service does)")
-    proc = subprocess.Popen([wrk, "-t1", *args], env={**os.environ, **env}, stdout=subprocess.PIPE, text=True)
+    env = {**os.environ, **env, "WRK_SCRIPTS": str(WRK_SCRIPTS)}
+    proc = subprocess.Popen([wrk, "-t1", *args], env=env, stdout=subprocess.PIPE, text=True)
     deadline = time.monotonic() + timeout
     while proc.poll() is None and time.monotonic() < deadline:
         if stop_when is not None and stop_when():

@@ -1,7 +1,7 @@
 -- wrk script of bench_service.py: POST the same execution body (BODY_FILE) with a fresh Idempotency-Key
 -- (KEY_PREFIX-n) per request; one line per response into OUT_FILE ("201 <jobID>" or "<status> -"); stops
 -- after LIMIT responses (requests then in flight are cut off: the caller counts the answered ones only);
--- done() prints one JSON line of the latency percentiles (milliseconds).
+-- report.lua prints the summary.
 local f = assert(io.open(os.getenv("BODY_FILE"), "rb"))
 local body = f:read("*a")
 f:close()
@@ -27,11 +27,4 @@ response = function(status, headers, resp)
   end
 end
 
-done = function(summary, latency, requests)
-  io.write(string.format(
-    '{"requests": %d, "non2xx": %d, "socket_errors": %d, "p50_ms": %.3f, "p90_ms": %.3f, "p99_ms": %.3f, ' ..
-    '"max_ms": %.3f, "duration_s": %.3f}\n',
-    summary.requests, summary.errors.status, summary.errors.connect + summary.errors.read + summary.errors.write +
-    summary.errors.timeout, latency:percentile(50) / 1000, latency:percentile(90) / 1000,
-    latency:percentile(99) / 1000, latency.max / 1000, summary.duration / 1e6))
-end
+dofile(os.getenv("WRK_SCRIPTS") .. "/report.lua")

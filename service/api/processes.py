@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import functools
-from typing import Annotated, Any
+from collections.abc import Callable
+from typing import Annotated, Any, ParamSpec, TypeVar
 
 import anyio.to_thread
 from fastapi import APIRouter, Depends, Header, Path, Request, Response
@@ -41,6 +42,8 @@ _PROBLEMS: dict[int | str, dict[str, Any]] = {
     401: {"model": ProblemDetails, "description": "missing or invalid API key"},
     404: {"model": ProblemDetails, "description": "no such process"},
 }
+P = ParamSpec("P")
+T = TypeVar("T")
 ProcessIdPath = Annotated[str, Path(min_length=1, max_length=ID_MAX_LENGTH, description="a process id")]
 
 
@@ -97,28 +100,15 @@ _EXECUTE_RESPONSES: dict[int | str, dict[str, Any]] = {
 }
 
 
-async def _execute_in_thread(
-    p: Process[Any],
-    inputs: BaseModel,
-    request: Request,
-    response: Response,
-    settings: Settings,
-    store: JobStore,
-    dispatcher: Dispatcher,
-    owner: str,
-    idempotency_key: str | None,
-) -> StatusInfo:
-    """:func:`_execute` in a thread of the app's execution limiter (``ERGOSAR_EXECUTION_THREADS`` at once).
+async def _in_execution_thread(request: Request, fn: Callable[P, T], *args: P.args, **kwargs: P.kwargs) -> T:
+    """``fn(*args, **kwargs)`` in a thread of the app's execution limiter (``ERGOSAR_EXECUTION_THREADS``).
 
     Checking a submission is CPU-bound Python: with FastAPI's forty threads, thirty-two submissions at once
     would share the interpreter lock with each other and with the event loop, and every one of them (and
     every status poll) would wait for all; two at a time finish sooner and leave the loop its share.
     """
-    call = functools.partial(
-        _execute, p, inputs, request, response, settings, store, dispatcher, owner, idempotency_key
-    )
     limiter: anyio.CapacityLimiter = request.app.state.execution_limiter
-    return await anyio.to_thread.run_sync(call, limiter=limiter)
+    return await anyio.to_thread.run_sync(functools.partial(fn, *args, **kwargs), limiter=limiter)
 
 
 def _execute(
@@ -174,9 +164,10 @@ async def execute_plan_search(
 
     Every execution is asynchronous (``Preference-Applied: respond-async``).
     """
-    return await _execute_in_thread(
-        PLAN_SEARCH, body.inputs, request, response, settings, store, dispatcher, owner, idempotency_key
-    )
+    return await _in_execution_thread(
+        request, _execute, PLAN_SEARCH, body.inputs, request, response, settings, store, dispatcher, owner,
+        idempotency_key,
+    )  # fmt: skip
 
 
 @router.post(
@@ -199,9 +190,10 @@ async def execute_information_map(
     prefer: Prefer = None,
 ) -> StatusInfo:
     """Validate the inputs, store the job, dispatch it and answer 201 with ``Location: /jobs/{jobID}``."""
-    return await _execute_in_thread(
-        INFORMATION_MAP, body.inputs, request, response, settings, store, dispatcher, owner, idempotency_key
-    )
+    return await _in_execution_thread(
+        request, _execute, INFORMATION_MAP, body.inputs, request, response, settings, store, dispatcher, owner,
+        idempotency_key,
+    )  # fmt: skip
 
 
 @router.post(
@@ -234,4 +226,6 @@ async def execute_process(
         inputs = p.inputs_model.model_validate(body.inputs)
     except ValidationError as exc:
         raise invalid_input(exc, "inputs") from exc
-    return await _execute_in_thread(p, inputs, request, response, settings, store, dispatcher, owner, idempotency_key)
+    return await _in_execution_thread(
+        request, _execute, p, inputs, request, response, settings, store, dispatcher, owner, idempotency_key
+    )

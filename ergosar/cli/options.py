@@ -61,6 +61,14 @@ def n_coefficients_arg(value: str) -> int | str:
         raise argparse.ArgumentTypeError(f"expected 'auto' or an integer 2..128, got {value!r}") from None
 
 
+def names_arg(value: str) -> tuple[str, ...]:
+    """``--obstacles-from-damage``: comma-separated robot type names (at least one, none empty)."""
+    names = tuple(n.strip() for n in value.split(","))
+    if not all(names):
+        raise argparse.ArgumentTypeError(f"expected robot type names separated by commas, e.g. ugv, got {value!r}")
+    return names
+
+
 def add_objective_options(p: argparse.ArgumentParser, default_objective: str | None) -> None:
     """``--objective`` and ``--n-coefficients`` (``default_objective`` only names the default in the help)."""
     p.add_argument(
@@ -90,6 +98,50 @@ def add_site_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--smoothing-m", type=float, default=None, help="Gaussian smoothing of the damage, metres")
     p.add_argument("--fill-value", type=float, default=None, help="colour value meaning 'no imagery' (e.g. 255)")
     p.add_argument("--fill-tolerance", type=float, default=None, help="tolerance of --fill-value")
+    p.add_argument(
+        "--no-go-zones",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="no-go zones GeoJSON: Polygons / MultiPolygons (lon/lat or a 'crs' member), properties name and "
+        "robot_types (absent: closed to every type); as the API's inputs.no_go_zones",
+    )
+    p.add_argument(
+        "--buildings",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="building footprints GeoJSON (no labels): the information prior when there is no --damage, and the "
+        "obstacles of --obstacles-from-damage then; as the API's inputs.buildings",
+    )
+    p.add_argument(
+        "--building-weight",
+        type=float,
+        default=None,
+        help="weight per unit covered area of a --buildings footprint in the prior (default 0.3)",
+    )
+    p.add_argument(
+        "--obstacles-from-damage",
+        type=names_arg,
+        default=None,
+        metavar="TYPE[,TYPE]",
+        help="robot types (team entry names) for which the damage footprints (or, without --damage, the "
+        "--buildings) are no-go zones, e.g. ugv",
+    )
+    p.add_argument(
+        "--obstacle-buffer-m",
+        type=float,
+        default=None,
+        metavar="METRES",
+        help="metres the obstacle footprints grow by, 0..100 (default 1)",
+    )
+    p.add_argument(
+        "--outside-imagery",
+        choices=["no_go", "allowed"],
+        default=None,
+        help="no_go (default): the area off the imagery's valid footprint is a no-go zone for every type; "
+        "allowed: robots may cross it",
+    )
     p.add_argument("--method", default=None, help="start-location method (default multi_optimized)")
     p.add_argument("--horizon-steps", type=int, default=None, help="samples per robot (default 600)")
     p.add_argument("--dt", type=float, default=None, help="seconds between samples (default 1)")

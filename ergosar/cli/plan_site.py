@@ -7,6 +7,10 @@ the horizon) and the same for the baselines ``single_random`` and ``lawnmower``,
 :mod:`service.processes.metrics`) and, unless ``--export none``, ``DIR/qgc/robot-<i>-<type>.plan``,
 ``DIR/plan.kml``, ``DIR/plan.gpx`` and ``DIR/plan.gpkg``. The objective defaults to ``detection`` and
 ``n_coefficients`` to ``auto``, as in the service (``--objective``, ``--n-coefficients``, or the team file).
+The site flags are ``prepare``'s: ``--no-go-zones`` and ``--obstacles-from-damage`` become the problem's
+``no_go_zones`` (the planner keeps every sample and step of a type out of the zones closed to it; they are
+layers of the exports and exclusion geofences of the QGroundControl plans), ``--buildings`` weights the map
+when there is no ``--damage``.
 
 Exit codes: 0 done, 1 the planner did not succeed, 2 bad input (the message says what to fix).
 """

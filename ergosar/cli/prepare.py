@@ -1,7 +1,17 @@
 """``ergosar prepare``: site files -> information map, candidate start sets and a planning-problem file.
 
-Writes ``DIR/information_map.tif``, ``DIR/candidates.geojson``, ``DIR/problem.json`` and
-``DIR/report.json``. A team file (JSON, or YAML for ``.yaml`` / ``.yml``) is either a list of team entries
+Writes ``DIR/information_map.tif`` (band ``closed`` with no-go zones: the fraction of each cell closed to
+every team type), ``DIR/candidates.geojson``, ``DIR/no_go_zones.geojson`` (every no-go zone of the scene:
+drawn, obstacles, outside the imagery; an empty collection when none), ``DIR/problem.json`` and
+``DIR/report.json``.
+
+The site inputs are those of the service's ``plan-search`` / ``information-map``: ``--damage`` is optional
+(without it the map is uniform over the imagery, or weighted by ``--buildings``), ``--no-go-zones`` is
+``inputs.no_go_zones``, ``--buildings`` ``inputs.buildings``, and ``--obstacles-from-damage``,
+``--obstacle-buffer-m`` (metres), ``--outside-imagery`` and ``--building-weight`` the options of the same
+names; everything goes through :func:`geo.build_scene`. A bad file or value is refused naming its flag.
+
+A team file (JSON, or YAML for ``.yaml`` / ``.yml``) is either a list of team entries
 (``name``, ``count``, ``motion``, optional ``sensor``) or an object with ``team`` and optionally ``method``,
 ``horizon_steps``, ``dt``, ``seed``, ``objective`` (default ``detection``), ``n_coefficients`` (default
 ``auto``), ``options`` (solver options) and, for method
@@ -24,7 +34,8 @@ from pydantic import ValidationError
 from ergosar.cli.options import Subparsers, add_site_options, fail
 
 if TYPE_CHECKING:
-    from geo import Scene
+    from geo import NoGoZone, Scene, SceneOptions
+    from geo.errors import NoGoZoneError
     from planner import ProblemSpec
 
 DEFAULT_ROBOT: dict[str, Any] = {"count": 1, "motion": {"model": "integrator", "max_speed": 5.0}}
@@ -33,6 +44,18 @@ SITE_OBJECTIVE = "detection"
 """Objective of a site's problem when neither the team file nor ``--objective`` says (as the service)."""
 SITE_N_COEFFICIENTS = "auto"
 """``n_coefficients`` of a site's problem when neither the team file nor ``--n-coefficients`` says."""
+SCENE_OPTION_FLAGS: dict[str, str] = {
+    "grid": "--grid",
+    "label_property": "--label-property",
+    "smoothing_m": "--smoothing-m",
+    "fill_value": "--fill-value",
+    "fill_tolerance": "--fill-tolerance",
+    "outside_imagery": "--outside-imagery",
+    "obstacles_from_damage": "--obstacles-from-damage",
+    "obstacle_buffer_m": "--obstacle-buffer-m",
+    "building_weight": "--building-weight",
+}
+"""``geo.SceneOptions`` field -> the flag that sets it (the parsed namespace's attribute is the field name)."""
 
 
 def register(sub: Subparsers) -> None:
@@ -80,35 +103,128 @@ def fixed_starts(doc: dict[str, Any], scene: Scene) -> Any:
     return doc.get("starts")
 
 
+def read_flag_file(path: Path | None, flag: str) -> Any:
+    """The parsed JSON of the file given to ``flag`` (``None`` when it was not given).
+
+    Raises ``ValueError`` naming the flag when the file cannot be read or is not JSON.
+    """
+    from geo.errors import GeoError
+    from geo.io import read_json_file
+
+    if path is None:
+        return None
+    try:
+        return read_json_file(path)
+    except GeoError as exc:
+        raise ValueError(f"{flag}: {exc}") from exc
+
+
+def scene_options(args: argparse.Namespace) -> SceneOptions:
+    """``geo.SceneOptions`` from the flags that were given (as the service's ``scene_options``).
+
+    Raises ``ValueError`` naming the flag of an out-of-range value (e.g. ``--obstacle-buffer-m`` over 100 m).
+    """
+    import geo
+
+    given = {field: getattr(args, field) for field in SCENE_OPTION_FLAGS}
+    try:
+        return geo.SceneOptions(**{k: v for k, v in given.items() if v is not None})
+    except ValidationError as exc:
+        problems = []
+        for e in exc.errors():
+            loc = e.get("loc") or ("",)
+            problems.append(f"{SCENE_OPTION_FLAGS.get(str(loc[0]), str(loc[0]))}: {e.get('msg', '')}")
+        raise ValueError("; ".join(problems)) from exc
+
+
+def parse_no_go_file(doc: Any) -> list[NoGoZone]:
+    """The drawn no-go zones of ``--no-go-zones`` (:func:`geo.parse_no_go_zones`), errors naming the flag."""
+    import geo
+    from geo.errors import GeoError
+
+    if doc is None:
+        return []
+    try:
+        return geo.parse_no_go_zones(doc)
+    except GeoError as exc:
+        raise ValueError(f"--no-go-zones: {exc}") from exc
+
+
+def check_buildings_file(doc: Any, args: argparse.Namespace, options: SceneOptions) -> None:
+    """Read the ``--buildings`` footprints once against the orthomosaic's header, errors naming the flag.
+
+    As the service's check before a job: a GeoJSON object (not a CRASAR list) that :func:`geo.read_damage`
+    reads. An empty collection is no buildings.
+    """
+    import geo
+    from geo.errors import GeoError
+
+    if doc is None or geo.scene.is_empty_collection(doc):
+        return
+    if not isinstance(doc, dict):
+        raise ValueError("--buildings: building footprints are a GeoJSON FeatureCollection of polygons")
+    info = geo.inspect_raster(args.orthomosaic, max_pixels=options.max_pixels, max_bytes=options.max_bytes)
+    try:
+        geo.read_damage(doc, target_crs=info.crs, pixel_transform=info.affine, pixel_crs=info.crs)
+    except GeoError as exc:
+        raise ValueError(f"--buildings: {exc}") from exc
+
+
+def check_team_types(no_go: list[NoGoZone], obstacle_types: tuple[str, ...], names: list[str]) -> None:
+    """Every type the no-go zones and ``--obstacles-from-damage`` name is a team entry (as the service)."""
+    for z in no_go:
+        for n in z.robot_types or ():
+            if n not in names:
+                raise ValueError(
+                    f"--no-go-zones: feature {z.index} ({z.name!r}) lists robot type {n!r} in robot_types, which "
+                    f"is not in the team ({names})"
+                )
+    for n in obstacle_types:
+        if n not in names:
+            raise ValueError(f"--obstacles-from-damage names {n!r}, which is not in the team ({names})")
+
+
+def no_go_flags(exc: NoGoZoneError) -> str:
+    """The flags responsible for a no-go feasibility error, from the zone names it carries."""
+    from geo.nogo import OBSTACLES, OUTSIDE_IMAGERY
+
+    by_name = {OBSTACLES: "--obstacles-from-damage", OUTSIDE_IMAGERY: "--outside-imagery"}
+    flags = list(dict.fromkeys(by_name.get(n, "--no-go-zones") for n in exc.no_go_zones))
+    return ", ".join(flags or ["--no-go-zones"])
+
+
 def prepare_site(cmd: str, args: argparse.Namespace) -> tuple[Scene, ProblemSpec] | int:
     """Build the scene and the problem and write the prepare outputs; an int is an exit code instead."""
     import geo
-    from geo.errors import GeoError
-    from geo.io import read_json_file, write_json_file
+    from geo.errors import GeoError, NoGoZoneError
+    from geo.io import write_json_file
     from planner import PlannerError, format_validation_error
 
     geo.configure_gdal()
     try:
-        damage = read_json_file(args.damage) if args.damage is not None else None
-        zones = read_json_file(args.start_zones) if args.start_zones is not None else None
-        opts: dict[str, Any] = {
-            "grid": args.grid,
-            "label_property": args.label_property,
-            "smoothing_m": args.smoothing_m,
-            "fill_value": args.fill_value,
-            "fill_tolerance": args.fill_tolerance,
-        }
-        options = geo.SceneOptions(**{k: v for k, v in opts.items() if v is not None})
-        zone_names = geo.zones.zone_types(geo.parse_start_zones(zones)) if zones is not None else []
+        damage = read_flag_file(args.damage, "--damage")
+        zones = read_flag_file(args.start_zones, "--start-zones")
+        no_go_doc = read_flag_file(args.no_go_zones, "--no-go-zones")
+        buildings = read_flag_file(args.buildings, "--buildings")
+        options = scene_options(args)
+        try:
+            zone_names = geo.zones.zone_types(geo.parse_start_zones(zones)) if zones is not None else []
+        except GeoError as exc:
+            raise ValueError(f"--start-zones: {exc}") from exc
+        no_go = parse_no_go_file(no_go_doc)
+        check_buildings_file(buildings, args, options)
         doc = team_document(args, zone_names)
         team = doc["team"]
-        names = [t.get("name") for t in team if isinstance(t, dict)]
+        names = [n for n in (t.get("name") for t in team if isinstance(t, dict)) if isinstance(n, str)]
+        check_team_types(no_go, options.obstacles_from_damage, names)
         scene = geo.build_scene(
             args.orthomosaic,
             damage=damage,
             start_zones=zones,
-            team_names=[n for n in names if isinstance(n, str)],
+            team_names=names,
             options=options,
+            no_go_zones=no_go_doc,
+            buildings=buildings,
         )
         spec = geo.scene_to_problem(
             scene,
@@ -124,12 +240,15 @@ def prepare_site(cmd: str, args: argparse.Namespace) -> tuple[Scene, ProblemSpec
         )
     except ValidationError as exc:
         return fail(cmd, f"invalid input: {format_validation_error(exc)}")
+    except NoGoZoneError as exc:
+        return fail(cmd, f"{no_go_flags(exc)}: {exc}")
     except (GeoError, PlannerError, ValueError, OSError) as exc:
         return fail(cmd, str(exc))
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     scene.write_information_map(out / "information_map.tif")
     write_json_file(out / "candidates.geojson", geo.candidates_feature_collection(scene))
+    write_json_file(out / "no_go_zones.geojson", geo.no_go_feature_collection(scene))
     write_json_file(out / "problem.json", spec.model_dump(mode="json"))
     write_json_file(out / "report.json", scene.report, indent=1)
     print(f"ergosar {cmd}: {scene.report['message']}", file=sys.stderr)
@@ -142,6 +261,8 @@ def run(args: argparse.Namespace) -> int:
     if isinstance(res, int):
         return res
     print(
-        f"ergosar prepare: wrote information_map.tif, candidates.geojson, problem.json in {args.out}", file=sys.stderr
+        f"ergosar prepare: wrote information_map.tif, candidates.geojson, no_go_zones.geojson, problem.json in "
+        f"{args.out}",
+        file=sys.stderr,
     )
     return 0

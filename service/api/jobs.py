@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
+import anyio.to_thread
 from fastapi import APIRouter, Depends, Path, Query, Request
 from fastapi.responses import Response
 from pydantic import StringConstraints
@@ -106,9 +107,14 @@ def find_job(store: JobStore, job_id: str, owner: str, *, with_results: bool = F
 @router.get("/{job_id}", response_model=StatusInfo, name="get_job", summary="Job status", responses=PROBLEMS)
 async def get_job(job_id: JobIdPath, request: Request, store: JobStoreDep, owner: OwnerDep) -> Response:
     """Return a job's status document (progress 0-100, message, timestamps, links)."""
-    # Clients poll this, so it runs on the event loop: one primary-key read (WAL readers never wait for
-    # writers) costs less than the hop to the thread pool, and the document is serialised once.
-    job = find_job(store, job_id, owner)
+    # Clients poll this. On SQLite the read runs on the event loop: a primary-key read of a local file (WAL
+    # readers never wait for writers) costs less than the hop to the thread pool. A PostgreSQL read waits
+    # for the network and the server (two round trips with the pool's ping) and goes to a thread, so that
+    # the loop serves the other polls meanwhile.
+    if store.local:
+        job = find_job(store, job_id, owner)
+    else:
+        job = await anyio.to_thread.run_sync(find_job, store, job_id, owner)
     return Response(status_info(request, job).model_dump_json(), media_type="application/json")
 
 

@@ -244,6 +244,8 @@ class JobStore:
         self.url = url
         self.schema = schema
         self.engine = make_engine(url, schema=schema)
+        self.local = url.startswith("sqlite")
+        """Whether the database is a local file (SQLite): a read never waits on a network or a server."""
         self._lost_at = -1e9  # monotonic time of the last lost connection (never)
         self._lost_lock = threading.Lock()
         event.listen(self.engine, "handle_error", self._on_error)

@@ -218,10 +218,6 @@ def geojson_crs(obj: Mapping[str, Any], default: str = "EPSG:4326") -> str:
         raise CRSError(f"the GeoJSON 'crs' member names an unknown CRS {str(name)[:80]!r}; use an EPSG URN") from exc
 
 
-def _is_lonlat(crs: str) -> bool:
-    return is_geographic(crs)
-
-
 def _ring_from_points(points: Any, kx: str, ky: str) -> list[tuple[float, float]] | None:
     if not isinstance(points, list) or len(points) < 3:
         return None
@@ -500,7 +496,7 @@ def read_damage(
     keep = np.ones(len(geoms), dtype=bool)
     for src in np.unique(srcs):
         sel = srcs == src
-        if _is_lonlat(str(src)):
+        if is_geographic(str(src)):
             b = shapely.bounds(geoms[sel])
             ok = (b[:, 0] >= -180) & (b[:, 2] <= 180) & (b[:, 1] >= -90) & (b[:, 3] <= 90)
             if not ok.any():

@@ -560,13 +560,11 @@ def _check_start_zones(
     obstacle_types: Sequence[str],
     obstacle_buffer_m: float,
 ) -> list[dict[str, Any]]:
-    import pyproj
-
-    from geo.georef import metres_per_unit, utm_crs_for
+    from geo.georef import is_geographic, metres_per_unit, utm_crs_for
 
     left, bottom, right, top = raster_bounds
     working = raster_crs
-    if pyproj.CRS.from_user_input(raster_crs).is_geographic:
+    if is_geographic(raster_crs):
         working = utm_crs_for((left + right) / 2, (bottom + top) / 2)
     unit = metres_per_unit(working)
 

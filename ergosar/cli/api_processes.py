@@ -6,9 +6,10 @@ while the first one's queue sets the latency. With a socket per process the kern
 over the processes by a hash of their addresses (Linux 3.9 and later), as nginx and gunicorn's
 ``reuse_port`` do.
 
-This process supervises: it refuses to start when another program already listens on the port, starts
-``count`` server processes (the ``spawn`` start method), starts a new one when one dies, and on
-``SIGINT`` / ``SIGTERM`` stops them all gracefully. A server process whose supervisor is gone stops too.
+``ergosar serve`` refuses to start when another program already listens on the port
+(:func:`port_in_use`); then this process supervises: it starts ``count`` server processes (the ``spawn``
+start method), starts a new one when one dies, and on ``SIGINT`` / ``SIGTERM`` stops them all gracefully.
+A server process whose supervisor is gone stops too.
 """
 
 from __future__ import annotations
@@ -85,12 +86,10 @@ def _server_process(host: str, port: int, log_level: str, parent: int) -> None:
 def run_api_processes(count: int, host: str, port: int, log_level: str) -> int:
     """Serve the API from ``count`` processes on ``host:port`` until ``SIGINT`` / ``SIGTERM``; the exit status.
 
-    Returns 1 without starting anything when the port is taken, or when server processes keep dying at
-    start-up (:data:`MAX_QUICK_EXITS` in a row), else 0.
+    The caller checks first that nothing listens on the port (:func:`port_in_use`: sockets with
+    ``SO_REUSEPORT`` of the same user would share it silently). Returns 1 when server processes keep dying
+    at start-up (:data:`MAX_QUICK_EXITS` in a row), else 0.
     """
-    if port_in_use(host, port):
-        logger.error("%s:%d is already in use: stop the other server or use --port", host, port)
-        return 1
     ctx = multiprocessing.get_context("spawn")
     stop = threading.Event()
 

@@ -399,23 +399,19 @@ class PlanSearchInputs(SceneInputsBase):
         robots = sum(t.count for t in self.team)
         if robots * steps > 2_000_000:
             raise ValueError(f"robots x samples = {robots * steps} exceeds 2,000,000: shorten horizon_s")
-        for i, f in enumerate(self.start_zones.features):
-            for n in f.properties.robot_types or []:
+        named: list[tuple[str, list[str] | None]] = [
+            (f"start_zones.features.{i}.properties.robot_types", f.properties.robot_types)
+            for i, f in enumerate(self.start_zones.features)
+        ]
+        named += [
+            (f"no_go_zones.features.{i}.properties.robot_types", g.properties.robot_types)
+            for i, g in enumerate(self.no_go_zones.features if self.no_go_zones else [])
+        ]
+        named.append(("options.obstacles_from_damage", self.options.obstacles_from_damage))
+        for where, types in named:
+            for n in types or []:
                 if n not in names:
-                    raise ValueError(
-                        f"start_zones.features.{i}.properties.robot_types names {n!r}, which is not in the "
-                        f"team ({names})"
-                    )
-        for i, g in enumerate(self.no_go_zones.features if self.no_go_zones else []):
-            for n in g.properties.robot_types or []:
-                if n not in names:
-                    raise ValueError(
-                        f"no_go_zones.features.{i}.properties.robot_types names {n!r}, which is not in the "
-                        f"team ({names})"
-                    )
-        for n in self.options.obstacles_from_damage or []:
-            if n not in names:
-                raise ValueError(f"options.obstacles_from_damage names {n!r}, which is not in the team ({names})")
+                    raise ValueError(f"{where} names {n!r}, which is not in the team ({names})")
         for t in self.team:
             if not any(
                 f.properties.robot_types is None or t.name in f.properties.robot_types

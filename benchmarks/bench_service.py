@@ -237,9 +237,7 @@ def throughput(workers: int, n_jobs: int, damage: Any, tmp: Path, mode: str) -> 
 
 
 async def _pace(next_tick: float, interval: float) -> float:
-    """Sleep until ``next_tick`` (open-loop pacing); returns the following tick. ``interval`` 0: flat out."""
-    if interval <= 0:
-        return next_tick
+    """Sleep until ``next_tick`` (open-loop pacing, every ``interval`` seconds); returns the following tick."""
     delay = next_tick - time.monotonic()
     if delay > 0:
         await asyncio.sleep(delay)
@@ -247,7 +245,7 @@ async def _pace(next_tick: float, interval: float) -> float:
 
 
 async def _submit_all(
-    url: str, body: dict[str, Any], n: int, clients: int, interval: float = 0.0, key: str = "bench"
+    url: str, body: dict[str, Any], n: int, clients: int, interval: float, key: str = "bench"
 ) -> tuple[list[float], list[str], int]:
     latencies: list[float] = []
     ids: list[str] = []
@@ -280,9 +278,7 @@ async def _submit_all(
     return latencies, ids, errors
 
 
-async def _poll(
-    url: str, ids: list[str], seconds: float, clients: int, interval: float = 0.0
-) -> tuple[list[float], int]:
+async def _poll(url: str, ids: list[str], seconds: float, clients: int, interval: float) -> tuple[list[float], int]:
     latencies: list[float] = []
     errors = 0
     stop = time.monotonic() + seconds

@@ -192,6 +192,25 @@ _GET_JOB = {(w, o): _get_job_statement(w, o) for w in (False, True) for o in (Fa
 """The statements of :meth:`JobStore.get_job`, made once: clients poll it, and SQLAlchemy memoises a
 statement object's cache key, so a poll neither builds nor keys a statement again."""
 
+_INSERT_JOB = jobs_table.insert()
+"""The statement of :meth:`JobStore.create_job` (values passed as parameters), made once like ``_GET_JOB``."""
+
+_JOB_BY_IDEMPOTENCY_KEY = sa.select(jobs_table).where(
+    jobs_table.c.owner == sa.bindparam("owner"), jobs_table.c.idempotency_key == sa.bindparam("key")
+)
+
+_GET_RASTER = {
+    by_owner: (
+        sa.select(rasters_table).where(rasters_table.c.id == sa.bindparam("raster_id"))
+        if not by_owner
+        else sa.select(rasters_table).where(
+            rasters_table.c.id == sa.bindparam("raster_id"), rasters_table.c.owner == sa.bindparam("owner")
+        )
+    )
+    for by_owner in (False, True)
+}
+"""The statements of :meth:`JobStore.get_raster` (every submission reads its raster), made once."""
+
 
 def _sqlite_pragmas(dbapi_connection: Any, _record: Any) -> None:
     cursor = dbapi_connection.cursor()
@@ -318,12 +337,9 @@ class JobStore:
         IdempotencyConflictError
             The key was used before for a different request.
         """
+        # The key is looked up only when the insert meets it (the unique constraint): a first submission,
+        # the usual case, is one statement.
         digest = request_hash(process_id, inputs) if idempotency_key is not None else None
-        if idempotency_key is not None:
-            assert digest is not None
-            existing = self._by_idempotency_key(owner, idempotency_key)
-            if existing is not None:
-                return self._same_request(existing, digest), False
         now = utcnow()
         job_id = str(uuid.uuid4())
         values = {
@@ -343,7 +359,7 @@ class JobStore:
         }
         try:
             with self.engine.connect() as conn:
-                conn.execute(jobs_table.insert().values(**values))
+                conn.execute(_INSERT_JOB, values)
         except IntegrityError:
             if idempotency_key is None or digest is None:
                 raise
@@ -356,9 +372,8 @@ class JobStore:
         ), True
 
     def _by_idempotency_key(self, owner: str, key: str) -> tuple[JobRecord, str | None] | None:
-        stmt = sa.select(jobs_table).where(jobs_table.c.owner == owner, jobs_table.c.idempotency_key == key)
         with self.engine.connect() as conn:
-            row = conn.execute(stmt).mappings().first()
+            row = conn.execute(_JOB_BY_IDEMPOTENCY_KEY, {"owner": owner, "key": key}).mappings().first()
         if row is None:
             return None
         return JobRecord.from_row(row), row["request_hash"]
@@ -665,11 +680,9 @@ class JobStore:
 
     def get_raster(self, raster_id: str, *, owner: str | None = None) -> RasterRecord | None:
         """Return a raster record, or None when it does not exist (or belongs to another owner)."""
-        stmt = sa.select(rasters_table).where(rasters_table.c.id == raster_id)
-        if owner is not None:
-            stmt = stmt.where(rasters_table.c.owner == owner)
+        params = {"raster_id": raster_id} if owner is None else {"raster_id": raster_id, "owner": owner}
         with self.engine.connect() as conn:
-            row = conn.execute(stmt).mappings().first()
+            row = conn.execute(_GET_RASTER[owner is not None], params).mappings().first()
         if row is None:
             return None
         return RasterRecord(

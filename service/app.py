@@ -7,6 +7,7 @@ import logging
 import time
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from typing import Any
 
 import anyio
 import sqlalchemy as sa
@@ -72,6 +73,16 @@ def _open_store(settings: Settings) -> JobStore:
             logger.warning("the job database is not reachable yet; trying again in 1 s")
             time.sleep(1.0)
 
+
+SERVER_OPTIONS: dict[str, Any] = {"loop": "asyncio", "http": "httptools", "timeout_graceful_shutdown": 15}
+"""How ``ergosar serve`` runs the app under uvicorn (every API process).
+
+The standard library's event loop, not uvloop. Flat out, 32 clients polling one process with nothing else
+running: uvloop answered every request within 40 ms of parsing it, yet some connections waited 300-700 ms
+before it read them (poll p99 up to 370 ms, max up to 700 ms); asyncio's loop, same load: p99 34-45 ms, max
+54 ms. uvloop's tracker also has an open report of responses reaching the wrong request under heavy load
+(MagicStack/uvloop#645), which an API whose keys keep owners apart cannot risk. httptools parses requests.
+"""
 
 GC_THRESHOLD_GEN0 = 20_000
 """Allocations between two young-generation collections (Python's default is 700)."""

@@ -56,8 +56,13 @@ def port_in_use(host: str, port: int) -> bool:
 
 
 def listening_socket(host: str, port: int) -> socket.socket:
-    """A TCP socket bound to ``host:port`` with ``SO_REUSEPORT``, listening (backlog 2048)."""
-    sock = socket.socket(_family(host), socket.SOCK_STREAM)
+    """A TCP socket bound to ``host:port`` with ``SO_REUSEPORT``, listening (backlog 2048).
+
+    The protocol is named (``IPPROTO_TCP``, not 0): asyncio turns Nagle's algorithm off only on connections
+    whose socket says TCP, and with it on a response written in two sends waits for the client's delayed
+    acknowledgement (40 ms on Linux).
+    """
+    sock = socket.socket(_family(host), socket.SOCK_STREAM, socket.IPPROTO_TCP)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
     sock.bind((host, port))
@@ -76,10 +81,12 @@ def _server_process(host: str, port: int, log_level: str, parent: int) -> None:
     """One API server process (runs in the child): the app from the environment on its own socket."""
     import uvicorn
 
+    from service.app import SERVER_OPTIONS
+
     logging.basicConfig(level=log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     sock = listening_socket(host, port)
     threading.Thread(target=_stop_when_orphaned, args=(parent,), daemon=True, name="orphan-watch").start()
-    config = uvicorn.Config("service.app:app_from_env", factory=True, log_level=log_level, timeout_graceful_shutdown=15)
+    config = uvicorn.Config("service.app:app_from_env", factory=True, log_level=log_level, **SERVER_OPTIONS)
     uvicorn.Server(config).run(sockets=[sock])
 
 

@@ -31,7 +31,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the API until interrupted; returns 0."""
     import uvicorn
 
-    from service.app import create_app, tune_gc_for_serving
+    from service.app import SERVER_OPTIONS, create_app, tune_gc_for_serving
     from service.settings import get_settings
 
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     if processes == 1:
         app = create_app(settings)
         tune_gc_for_serving()
-        uvicorn.run(app, timeout_graceful_shutdown=15, **common)
+        uvicorn.run(app, **SERVER_OPTIONS, **common)
         return 0
     return _serve_multiprocess(settings, processes, args.host, args.port, args.log_level)
 
@@ -54,6 +54,7 @@ def _serve_multiprocess(settings: Settings, processes: int, host: str, port: int
     import uvicorn
 
     from ergosar.cli.api_processes import port_in_use, reuse_port_supported, run_api_processes
+    from service.app import SERVER_OPTIONS
     from service.jobs.artifacts import ArtifactStore
     from service.jobs.store import JobStore
     from service.workers.local import LocalDispatcher
@@ -75,7 +76,7 @@ def _serve_multiprocess(settings: Settings, processes: int, host: str, port: int
         if reuse_port_supported():
             return run_api_processes(processes, host, port, log_level)
         app = "service.app:app_from_env"
-        uvicorn.run(app, factory=True, workers=processes, host=host, port=port, log_level=log_level)
+        uvicorn.run(app, factory=True, workers=processes, host=host, port=port, log_level=log_level, **SERVER_OPTIONS)
         return 0
     finally:
         if pool is not None:

@@ -86,3 +86,30 @@ def test_two_api_processes_serve_one_port(tmp_path: Path) -> None:
         wait_until(lambda: not any(alive(p) for p in now), 30, "the API processes to exit")
     finally:
         server.stop()
+
+
+def test_connections_to_an_api_process_socket_send_without_nagles_delay() -> None:
+    """asyncio sets ``TCP_NODELAY`` only on sockets that say ``IPPROTO_TCP``: with a protocol of 0, a
+    response written in two sends waited for the client's delayed acknowledgement (a 44 ms median poll)."""
+    import asyncio
+    import socket
+
+    from ergosar.cli.api_processes import listening_socket
+
+    async def accepted_nodelay() -> int:
+        sock = listening_socket("127.0.0.1", 0)
+        seen: asyncio.Future[int] = asyncio.get_running_loop().create_future()
+
+        async def on_client(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+            peer = writer.get_extra_info("socket")
+            seen.set_result(peer.getsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY))
+            writer.close()
+
+        server = await asyncio.start_server(on_client, sock=sock)
+        async with server:
+            _, writer = await asyncio.open_connection("127.0.0.1", sock.getsockname()[1])
+            value = await asyncio.wait_for(seen, 10)
+            writer.close()
+        return value
+
+    assert asyncio.run(accepted_nodelay()) != 0

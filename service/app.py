@@ -23,7 +23,7 @@ from service.api.handlers import BodyLimitMiddleware, add_exception_handlers, pr
 from service.api.openapi import install as install_openapi
 from service.api.viewer import STATIC_DIR, missing_assets
 from service.jobs.artifacts import ArtifactStore
-from service.jobs.store import JobStore
+from service.jobs.store import POLL_THREADS, JobStore
 from service.problems import STORE_UNAVAILABLE, Problem, storage_full, storage_full_problem
 from service.settings import Settings, get_settings
 from service.workers import make_dispatcher
@@ -126,6 +126,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.artifacts = artifacts
         app.state.dispatcher = dispatcher
         app.state.execution_limiter = anyio.CapacityLimiter(settings.execution_threads)
+        app.state.poll_limiter = anyio.CapacityLimiter(POLL_THREADS)
         logger.info("ergosar API ready (%s mode, %d workers)", dispatcher.mode, dispatcher.worker_count)
         try:
             yield

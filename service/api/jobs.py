@@ -109,12 +109,14 @@ async def get_job(job_id: JobIdPath, request: Request, store: JobStoreDep, owner
     """Return a job's status document (progress 0-100, message, timestamps, links)."""
     # Clients poll this. On SQLite the read runs on the event loop: a primary-key read of a local file (WAL
     # readers never wait for writers) costs less than the hop to the thread pool. A PostgreSQL read waits
-    # for the network and the server (two round trips with the pool's ping) and goes to a thread, so that
-    # the loop serves the other polls meanwhile.
+    # for the network and the server (two round trips with the pool's ping) and goes to one of a few
+    # threads (service.jobs.store.POLL_THREADS, within the connection pool), so that the loop serves the
+    # other polls meanwhile.
     if store.local:
         job = find_job(store, job_id, owner)
     else:
-        job = await anyio.to_thread.run_sync(find_job, store, job_id, owner)
+        limiter: anyio.CapacityLimiter = request.app.state.poll_limiter
+        job = await anyio.to_thread.run_sync(find_job, store, job_id, owner, limiter=limiter)
     return Response(status_info(request, job).model_dump_json(), media_type="application/json")
 
 

@@ -220,6 +220,17 @@ def _sqlite_pragmas(dbapi_connection: Any, _record: Any) -> None:
     cursor.close()
 
 
+POOL_SIZE: Final = 20
+"""Connections a PostgreSQL engine keeps open (per process)."""
+
+POLL_THREADS: Final = 12
+"""Threads of an API process that read job status from PostgreSQL at once (fewer than ``POOL_SIZE``).
+
+Flat out with 32 clients polling, FastAPI's 40 threads each took a connection: the 30 past the pool's ten
+were opened and closed per request (199 PostgreSQL sessions in a run that needs 33), and 32 threads
+queued on the interpreter lock."""
+
+
 def make_engine(url: str, *, schema: str | None = None) -> Engine:
     """Create an autocommit engine for ``url`` (SQLite gets WAL and a busy timeout).
 
@@ -238,8 +249,10 @@ def make_engine(url: str, *, schema: str | None = None) -> Engine:
     if url.startswith("sqlite"):
         kwargs["connect_args"] = {"timeout": 30, "check_same_thread": False}
     else:
-        # a database that is down must fail a request within seconds (the API answers 503), not hang it
-        kwargs.update(pool_size=10, max_overflow=40, pool_pre_ping=True, connect_args={"connect_timeout": 5})
+        # a database that is down must fail a request within seconds (the API answers 503), not hang it.
+        # The pool keeps POOL_SIZE connections: one past them is opened for a request and closed after it
+        # (a new PostgreSQL backend each time), so the API's status polls use at most POLL_THREADS.
+        kwargs.update(pool_size=POOL_SIZE, max_overflow=40, pool_pre_ping=True, connect_args={"connect_timeout": 5})
     engine = sa.create_engine(url, **kwargs)
     if url.startswith("sqlite"):
         event.listen(engine, "connect", _sqlite_pragmas)

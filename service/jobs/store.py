@@ -199,16 +199,8 @@ _JOB_BY_IDEMPOTENCY_KEY = sa.select(jobs_table).where(
     jobs_table.c.owner == sa.bindparam("owner"), jobs_table.c.idempotency_key == sa.bindparam("key")
 )
 
-_GET_RASTER = {
-    by_owner: (
-        sa.select(rasters_table).where(rasters_table.c.id == sa.bindparam("raster_id"))
-        if not by_owner
-        else sa.select(rasters_table).where(
-            rasters_table.c.id == sa.bindparam("raster_id"), rasters_table.c.owner == sa.bindparam("owner")
-        )
-    )
-    for by_owner in (False, True)
-}
+_RASTER_BY_ID = sa.select(rasters_table).where(rasters_table.c.id == sa.bindparam("raster_id"))
+_GET_RASTER = {False: _RASTER_BY_ID, True: _RASTER_BY_ID.where(rasters_table.c.owner == sa.bindparam("owner"))}
 """The statements of :meth:`JobStore.get_raster` (every submission reads its raster), made once."""
 
 

@@ -31,7 +31,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the API until interrupted; returns 0."""
     import uvicorn
 
-    from service.app import SERVER_OPTIONS, create_app, tune_gc_for_serving
+    from service.app import SERVER_OPTIONS, app_from_env
     from service.settings import get_settings
 
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
@@ -39,9 +39,7 @@ def run(args: argparse.Namespace) -> int:
     processes = args.api_workers or settings.api_workers
     common: dict[str, Any] = {"host": args.host, "port": args.port, "log_level": args.log_level}
     if processes == 1:
-        app = create_app(settings)
-        tune_gc_for_serving()
-        uvicorn.run(app, **SERVER_OPTIONS, **common)
+        uvicorn.run(app_from_env(), **SERVER_OPTIONS, **common)
         return 0
     return _serve_multiprocess(settings, processes, args.host, args.port, args.log_level)
 

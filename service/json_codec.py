@@ -25,8 +25,19 @@ def loads(data: bytes | str) -> Any:
     return orjson.loads(data)
 
 
+class Encoded(str):
+    """JSON text encoded already: :func:`dumps` returns it as it is (a JSON column's value written once)."""
+
+    __slots__ = ()
+
+
 def dumps(obj: Any) -> str:
-    """Encode ``obj`` as compact JSON text (dict keys other than strings are written as strings)."""
+    """Encode ``obj`` as compact JSON text (dict keys other than strings are written as strings).
+
+    An :class:`Encoded` is returned unchanged: it is JSON text already.
+    """
+    if type(obj) is Encoded:
+        return obj
     return orjson.dumps(obj, option=orjson.OPT_NON_STR_KEYS).decode()
 
 

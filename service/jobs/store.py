@@ -113,7 +113,17 @@ def _aware(value: datetime | None) -> datetime | None:
 
 def request_hash(process_id: str, inputs: Any) -> str:
     """Return a stable hash of an execution request (process and canonical JSON of the inputs)."""
-    return hashlib.sha256(json_codec.canonical({"process": process_id, "inputs": inputs})).hexdigest()
+    return _request_hash(process_id, json_codec.canonical(inputs))
+
+
+def _request_hash(process_id: str, canonical_inputs: bytes) -> str:
+    """:func:`request_hash` of inputs encoded by :func:`service.json_codec.canonical` already.
+
+    The digest is that of ``canonical({"process": process_id, "inputs": inputs})``: sorted keys put
+    ``"inputs"`` first, so the document is assembled around the encoded inputs instead of encoding them twice.
+    """
+    document = b'{"inputs":' + canonical_inputs + b',"process":' + json_codec.canonical(process_id) + b"}"
+    return hashlib.sha256(document).hexdigest()
 
 
 @dataclass(frozen=True)
@@ -344,7 +354,12 @@ class JobStore:
         """
         # The key is looked up only when the insert meets it (the unique constraint): a first submission,
         # the usual case, is one statement.
-        digest = request_hash(process_id, inputs) if idempotency_key is not None else None
+        # With a key the inputs are encoded once, canonically, for the hash and the column alike.
+        digest = encoded = None
+        if idempotency_key is not None:
+            canonical_inputs = json_codec.canonical(inputs)
+            digest = _request_hash(process_id, canonical_inputs)
+            encoded = json_codec.Encoded(canonical_inputs.decode())
         now = utcnow()
         job_id = str(uuid.uuid4())
         values = {
@@ -358,7 +373,7 @@ class JobStore:
             "updated": now,
             "attempts": 0,
             "cancel_requested": False,
-            "inputs": inputs,
+            "inputs": inputs if encoded is None else encoded,
             "idempotency_key": idempotency_key,
             "request_hash": digest,
         }
@@ -373,7 +388,11 @@ class JobStore:
                 raise
             return self._same_request(existing, digest), False
         return JobRecord.from_row(
-            {**values, **dict.fromkeys(("started", "finished", "heartbeat", "lease", "worker", "results", "error"))}
+            {
+                **values,
+                "inputs": inputs,
+                **dict.fromkeys(("started", "finished", "heartbeat", "lease", "worker", "results", "error")),
+            }
         ), True
 
     def _by_idempotency_key(self, owner: str, key: str) -> tuple[JobRecord, str | None] | None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
 import threading
 import time
 import uuid
@@ -20,6 +22,7 @@ from service.jobs.store import (
     IdempotencyConflictError,
     JobStore,
     jobs_table,
+    request_hash,
 )
 from service.settings import Settings
 
@@ -70,6 +73,20 @@ def test_inputs_round_trip_and_the_request_hash_ignores_key_order(store: JobStor
     assert not created and again.id == job.id
     with pytest.raises(IdempotencyConflictError):
         store.create_job("sleep", {**inputs, "b": [1.5, -2, None, False]}, owner="o", idempotency_key="k-order")
+
+
+def test_a_keyed_job_stores_the_inputs_it_hashed_and_the_digest_keeps_its_definition(store: JobStore) -> None:
+    # the digest of jobs stored before the inputs were encoded once: sha256 of the canonical request document
+    inputs = {"team": [{"name": "uav", "count": 2}], "damage": {"type": "FeatureCollection", "features": []}}
+    document = json.dumps({"process": "sleep", "inputs": inputs}, sort_keys=True, separators=(",", ":"))
+    assert request_hash("sleep", inputs) == hashlib.sha256(document.encode()).hexdigest()
+    job, _ = store.create_job("sleep", inputs, owner="o", idempotency_key="k-digest")
+    assert job.inputs == inputs and job.inputs is inputs  # the record keeps the caller's dict, not the text
+    with store.engine.connect() as conn:
+        row = conn.execute(
+            sa.select(jobs_table.c.inputs, jobs_table.c.request_hash).where(jobs_table.c.id == job.id)
+        ).one()
+    assert row.inputs == inputs and row.request_hash == request_hash("sleep", inputs)
 
 
 def test_concurrent_idempotent_creates_make_one_job(store: JobStore) -> None:

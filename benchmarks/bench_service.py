@@ -37,6 +37,8 @@ from typing import Any
 import httpx
 import numpy as np
 
+from service.settings import Settings
+
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from report import write_section  # noqa: E402
@@ -509,9 +511,10 @@ def _verdict(values: list[float], target: float) -> str:
 def targets(loads: list[dict[str, Any]]) -> str:
     """The targets of issue 9, flat out with the workers planning: lines per mode and API processes over all runs."""
     lines = ["### Targets (flat out, 32 clients, workers planning)", ""]
+    default = Settings(api_workers=None).api_worker_count  # what `ergosar serve` starts here unless told
     for mode, api in dict.fromkeys((ld["mode"], ld["api_workers"]) for ld in loads):
         runs = [ld for ld in loads if ld["mode"] == mode and ld["api_workers"] == api]
-        what = f"{mode}, {api} API process{'es' if api > 1 else ''}"
+        what = f"{mode}, {api} API process{'es' if api > 1 else ''}" + (" (the default here)" if api == default else "")
         loadavg = " / ".join(f"{ld['loadavg']:.1f}" for ld in runs)
         lines.append(f"- {what}: 1-minute load average after each run's measurement {loadavg} ({os.cpu_count()} cores)")
         lines.append(

@@ -7,12 +7,16 @@ and caches them; tests build :class:`Settings` objects directly and hand them to
 from __future__ import annotations
 
 import os
+import sys
 from functools import lru_cache
 from pathlib import Path
 from typing import Annotated
 
 from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
+
+AUTO_API_WORKERS_MAX = 4
+"""Most HTTP server processes ``ergosar serve`` starts by itself: one per usable core up to this (~160 MB each)."""
 
 
 class Settings(BaseSettings):
@@ -34,7 +38,13 @@ class Settings(BaseSettings):
     broker_url: str | None = Field(default=None, description="redis://... to dispatch through Celery")
     celery_queue: str = Field(default="ergosar", min_length=1, description="Celery queue the jobs go to")
     workers: int | None = Field(default=None, ge=1, le=256, description="local worker processes; default cores")
-    api_workers: int = Field(default=1, ge=1, le=64, description="HTTP server processes of `ergosar serve`")
+    api_workers: int | None = Field(
+        default=None,
+        ge=1,
+        le=64,
+        description="HTTP server processes of `ergosar serve`; default one per usable core, at most "
+        f"{AUTO_API_WORKERS_MAX} (Linux; 1 elsewhere)",
+    )
     execution_threads: int = Field(
         default=2,
         ge=1,
@@ -103,6 +113,20 @@ class Settings(BaseSettings):
             return max(1, len(os.sched_getaffinity(0)))
         except AttributeError:  # pragma: no cover - not Linux
             return max(1, os.cpu_count() or 1)
+
+    @property
+    def api_worker_count(self) -> int:
+        """Number of HTTP server processes of ``ergosar serve``: the setting, else one per usable core, at most
+        :data:`AUTO_API_WORKERS_MAX`, on Linux (where each gets its own ``SO_REUSEPORT`` socket), and 1 elsewhere.
+
+        One process checks submissions on one core: 32 clients submitting at once queue behind each other
+        for the ~5 ms each takes, while a process per core serves them side by side (``make bench-service``).
+        """
+        if self.api_workers is not None:
+            return self.api_workers
+        if not sys.platform.startswith("linux"):
+            return 1
+        return max(1, min(AUTO_API_WORKERS_MAX, len(os.sched_getaffinity(0))))
 
     @property
     def sqlalchemy_url(self) -> str:

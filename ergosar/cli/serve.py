@@ -22,7 +22,10 @@ def register(sub: Subparsers) -> None:
     serve.add_argument("--port", type=int, default=8000)
     serve.add_argument("--log-level", default="info", choices=LOG_LEVELS)
     serve.add_argument(
-        "--api-workers", type=int, default=None, help="HTTP server processes (default ERGOSAR_API_WORKERS, 1)"
+        "--api-workers",
+        type=int,
+        default=None,
+        help="HTTP server processes (default ERGOSAR_API_WORKERS, else one per core, at most 4, on Linux)",
     )
     serve.set_defaults(func=run)
 
@@ -36,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
 
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     settings = get_settings()
-    processes = args.api_workers or settings.api_workers
+    processes = args.api_workers or settings.api_worker_count
     common: dict[str, Any] = {"host": args.host, "port": args.port, "log_level": args.log_level}
     if processes == 1:
         uvicorn.run(app_from_env(), **SERVER_OPTIONS, **common)

@@ -141,6 +141,8 @@ class ExternalPoolDispatcher:
 
     def __init__(self, settings: Settings) -> None:
         self.settings = settings
+        self._parent = os.getppid()
+        """The supervising ``ergosar serve`` (in a container it is PID 1, so "parent is not 1" would not do)."""
 
     @property
     def worker_count(self) -> int:
@@ -157,8 +159,8 @@ class ExternalPoolDispatcher:
         """Nothing to do: an idle worker finds the job within ``idle_poll_s``."""
 
     def healthy(self) -> bool:
-        """True while the parent (the pool's supervisor) is alive."""
-        return os.getppid() != 1
+        """True while the parent (the pool's supervisor) is alive: this process has not been re-parented."""
+        return os.getppid() == self._parent
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,4 +1,5 @@
-"""``ergosar serve --api-workers N``: N API processes, each with its own SO_REUSEPORT socket on one port.
+"""``ergosar serve --api-workers N``: N API processes, each with its own SO_REUSEPORT socket on one port
+(by default one per usable core, at most four).
 
 Embedded mode (the local pool in the supervisor), the sleep test process: jobs run, a killed API process
 is replaced while the other one answers, the port cannot be taken twice, SIGTERM stops every process.
@@ -14,7 +15,11 @@ import sys
 from pathlib import Path
 
 import httpx
+import pytest
+from pydantic import ValidationError
 from service_testkit import Server, base_env, wait_status, wait_until
+
+from service.settings import AUTO_API_WORKERS_MAX, Settings
 
 
 def api_children(supervisor: int) -> set[int]:
@@ -113,3 +118,50 @@ def test_connections_to_an_api_process_socket_send_without_nagles_delay() -> Non
         return value
 
     assert asyncio.run(accepted_nodelay()) != 0
+
+
+def test_serve_starts_one_api_process_per_core_by_default(tmp_path: Path) -> None:
+    env = base_env({"ERGOSAR_DATA_DIR": str(tmp_path / "data"), "ERGOSAR_WORKERS": "1"})
+    assert "ERGOSAR_API_WORKERS" not in env
+    expected = min(AUTO_API_WORKERS_MAX, len(os.sched_getaffinity(0)))
+    server = Server(env, tmp_path).start()
+    assert server.proc is not None
+    try:
+        if expected == 1:
+            assert api_children(server.proc.pid) == set()
+        else:
+            wait_until(lambda: len(api_children(server.proc.pid)) == expected or None, 60, f"{expected} API processes")
+        with server.client() as c:
+            for _ in range(2 * expected):
+                assert c.get("/health").status_code == 200
+    finally:
+        server.stop()
+
+
+def test_the_api_process_count_is_the_setting_else_the_usable_cores_up_to_four(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("ERGOSAR_API_WORKERS", raising=False)
+    assert Settings(api_workers=3).api_worker_count == 3
+    monkeypatch.setattr(os, "sched_getaffinity", lambda _pid: set(range(16)))
+    assert Settings().api_worker_count == AUTO_API_WORKERS_MAX == 4
+    monkeypatch.setattr(os, "sched_getaffinity", lambda _pid: {0})
+    assert Settings().api_worker_count == 1
+    monkeypatch.setattr(os, "sched_getaffinity", lambda _pid: {0, 1})
+    assert Settings().api_worker_count == 2
+    monkeypatch.setattr(sys, "platform", "darwin")  # no SO_REUSEPORT balancing: one process
+    assert Settings().api_worker_count == 1
+    monkeypatch.setenv("ERGOSAR_API_WORKERS", "0")
+    with pytest.raises(ValidationError, match="api_workers"):
+        Settings()
+
+
+def test_an_api_process_is_healthy_under_a_supervisor_that_is_pid_1(monkeypatch: pytest.MonkeyPatch) -> None:
+    """In a container ``ergosar serve`` is PID 1: its API processes' parent is 1 while it lives."""
+    from service.workers.local import ExternalPoolDispatcher
+
+    monkeypatch.setattr(os, "getppid", lambda: 1)
+    assert ExternalPoolDispatcher(Settings(workers=1)).healthy()
+    monkeypatch.setattr(os, "getppid", lambda: 4321)
+    under_supervisor = ExternalPoolDispatcher(Settings(workers=1))
+    assert under_supervisor.healthy()
+    monkeypatch.setattr(os, "getppid", lambda: 1)  # the supervisor died: re-parented to init
+    assert not under_supervisor.healthy()

@@ -467,7 +467,8 @@ def render(tp: list[dict[str, Any]], loads: list[dict[str, Any]], damage_kb: flo
         "connections of one wrk thread (C), so the load generator takes little of the CPU the API needs. "
         "Paced, each client (Python, httpx) polls or submits at a fixed interval (open loop), as a GIS "
         "client or script polling a job does. With several API processes each has its own socket on the "
-        "port (SO_REUSEPORT) and the kernel spreads the connections over them.",
+        "port (SO_REUSEPORT) and the kernel spreads the connections over them. Each run starts a fresh server; "
+        "its p99 is over the requests column (the flat-out submissions of one run last a few seconds).",
     ]
     lines += [
         "",
@@ -539,7 +540,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=None, help="write the markdown table here")
     parser.add_argument("--clients", type=int, default=32)
-    parser.add_argument("--submissions", type=int, default=200, help="per load run: half flat out, half paced")
+    parser.add_argument(
+        "--submissions", type=int, default=600,
+        help="per load run: half flat out, half paced (a p99 of 100 was the second-worst request of a 1 s burst)",
+    )  # fmt: skip
     parser.add_argument("--poll-seconds", type=float, default=10.0)
     parser.add_argument("--poll-interval", type=float, default=0.25, help="seconds between a paced client's polls")
     parser.add_argument("--submit-interval", type=float, default=1.0, help="seconds between paced submissions")

@@ -19,6 +19,14 @@ AUTO_API_WORKERS_MAX = 4
 """Most HTTP server processes ``ergosar serve`` starts by itself: one per usable core up to this (~160 MB each)."""
 
 
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity on Linux, else the machine's count), at least 1."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
 class Settings(BaseSettings):
     """Everything the API, the workers and the job function need to know.
 
@@ -107,12 +115,7 @@ class Settings(BaseSettings):
     @property
     def worker_count(self) -> int:
         """Number of local worker processes: the setting, else the number of usable cores."""
-        if self.workers is not None:
-            return self.workers
-        try:
-            return max(1, len(os.sched_getaffinity(0)))
-        except AttributeError:  # pragma: no cover - not Linux
-            return max(1, os.cpu_count() or 1)
+        return self.workers if self.workers is not None else usable_cores()
 
     @property
     def api_worker_count(self) -> int:
@@ -126,7 +129,7 @@ class Settings(BaseSettings):
             return self.api_workers
         if not sys.platform.startswith("linux"):
             return 1
-        return max(1, min(AUTO_API_WORKERS_MAX, len(os.sched_getaffinity(0))))
+        return min(AUTO_API_WORKERS_MAX, usable_cores())
 
     @property
     def sqlalchemy_url(self) -> str:

@@ -19,7 +19,7 @@ import pytest
 from pydantic import ValidationError
 from service_testkit import Server, base_env, wait_status, wait_until
 
-from service.settings import AUTO_API_WORKERS_MAX, Settings
+from service.settings import AUTO_API_WORKERS_MAX, Settings, usable_cores
 
 
 def api_children(supervisor: int) -> set[int]:
@@ -123,7 +123,7 @@ def test_connections_to_an_api_process_socket_send_without_nagles_delay() -> Non
 def test_serve_starts_one_api_process_per_core_by_default(tmp_path: Path) -> None:
     env = base_env({"ERGOSAR_DATA_DIR": str(tmp_path / "data"), "ERGOSAR_WORKERS": "1"})
     assert "ERGOSAR_API_WORKERS" not in env
-    expected = min(AUTO_API_WORKERS_MAX, len(os.sched_getaffinity(0)))
+    expected = min(AUTO_API_WORKERS_MAX, usable_cores())
     server = Server(env, tmp_path).start()
     assert server.proc is not None
     try:

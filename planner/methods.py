@@ -38,13 +38,14 @@ from planner.checks import cancelled_result, make_result
 from planner.errors import InfeasibleTeamError, InvalidProblemError
 from planner.estimate import Estimate, estimate_work
 from planner.estimate import work_cost as _work_cost
+from planner.parallel import Executor, current_executor
 from planner.patterns import PATTERN_TABLE
 from planner.patterns.plan import plan_pattern
 from planner.problem import Problem, build_problem
 from planner.progress import Callback, Cancelled, Tracker
 from planner.repair import repair_plan
 from planner.result import PlanResult
-from planner.runner import Group, Runner, Solution, spectral_targets
+from planner.runner import Runner, Solution, spectral_targets
 from planner.spec import METHODS, ProblemSpec, ranged_types, with_altitudes
 from planner.starts import (
     RobotStart,
@@ -152,10 +153,8 @@ def _run_single_optimized(runner: Runner, work: Work) -> tuple[list[Solution], s
     problem = runner.problem
     candidates = shared_assignments(problem)
     with runner.tracker.stage("screening", work["screening"]):
-        scored = sorted(
-            ((runner.screen(runner.groups(starts)), index) for index, starts in enumerate(candidates)),
-            key=lambda pair: pair[0],
-        )
+        values = runner.screen_many([runner.groups(starts) for starts in candidates])
+        scored = sorted(((value, index) for index, value in enumerate(values)), key=lambda pair: pair[0])
     top = [runner.groups(candidates[index], refine=True) for _, index in scored[: runner.options.refine_top]]
     with runner.tracker.stage("refining", work["refining"]):
         best = runner.best_of(top, runner.groups(single_random_starts(problem)))
@@ -208,21 +207,30 @@ def _run_multi_optimized(runner: Runner, work: Work) -> tuple[list[Solution], st
 
     def on_band(ti: int, robot_starts: list[RobotStart]) -> float:
         """Screening score of type ``ti``'s starts alone, on its spectral band."""
-        return runner.screen([Group(robot_starts, runner.objective(runner.targets[ti]))])
+        return runner.screen([runner.group(robot_starts, ti)])
+
+    def on_band_many(ti: int, batch: list[list[RobotStart]]) -> list[float]:
+        return runner.screen_many([[runner.group(robot_starts, ti)] for robot_starts in batch])
 
     def jointly(robot_starts: list[RobotStart]) -> float:
         return runner.screen(runner.groups(robot_starts))
+
+    def jointly_many(batch: list[list[RobotStart]]) -> list[float]:
+        return runner.screen_many([runner.groups(robot_starts) for robot_starts in batch])
 
     if runner.spectral:
         sols: list[Solution] = []
         with runner.tracker.stage("screening", work["screening"]):
             ranked_by_type = [
-                multiset_search(problem, [ti], functools.partial(on_band, ti), budget) for ti in range(n_types)
+                multiset_search(
+                    problem, [ti], functools.partial(on_band, ti), budget, functools.partial(on_band_many, ti)
+                )
+                for ti in range(n_types)
             ]
         with runner.tracker.stage("refining", work["refining"]):
             for ti, ranked in enumerate(ranked_by_type):
                 band = [
-                    [Group(assignment_starts(problem, [ti], assign), runner.objective(runner.targets[ti]), True)]
+                    [runner.group(assignment_starts(problem, [ti], assign), ti, refine=True)]
                     for _, assign in ranked[:keep]
                 ]
                 sols.extend(runner.best_of(band, None))
@@ -234,10 +242,10 @@ def _run_multi_optimized(runner: Runner, work: Work) -> tuple[list[Solution], st
     all_types = list(range(n_types))
     with runner.tracker.stage("screening", work["screening"]):
         if _per_type_seeding(runner):
-            ranked = spectral_seeded_search(problem, on_band, jointly, budget, max(2, keep))
+            ranked = spectral_seeded_search(problem, on_band, jointly, budget, max(2, keep), on_band_many, jointly_many)
             how += " (start search type by type on the spectral bands, then jointly)"
         else:
-            ranked = multiset_search(problem, all_types, jointly, budget)
+            ranked = multiset_search(problem, all_types, jointly, budget, jointly_many)
     candidates = [
         runner.groups(assignment_starts(problem, all_types, assign), refine=True) for _, assign in ranked[:keep]
     ]
@@ -322,6 +330,7 @@ def plan(
     callback: Callback | None = None,
     seed: int | None = None,
     callback_interval_s: float = 0.1,
+    executor: Executor | None = None,
 ) -> PlanResult:
     """Plan start locations and trajectories for a team.
 
@@ -339,6 +348,10 @@ def plan(
         stage change). Raise ``StopIteration`` in it to stop: the result then has status ``"cancelled"``.
     seed : int, optional
         Overrides the problem's ``seed`` (random draws and initial controls).
+    executor : Executor, optional
+        Spreads the screenings and each round of successive halving over processes
+        (:mod:`planner.parallel`); default: the one set by :func:`planner.parallel.use_executor`, else none
+        (all in this process). The plan is the same whatever the number of processes.
 
     Returns
     -------
@@ -365,7 +378,7 @@ def plan(
     options = problem.spec.options
     deadline = None if options.time_budget_s is None else t_start + options.time_budget_s
     tracker = Tracker(callback, callback_interval_s)
-    runner = Runner(problem, tracker, deadline)
+    runner = Runner(problem, tracker, deadline, executor if executor is not None else current_executor())
     entry = METHOD_TABLE[method]
     work = entry.work(runner)
     tracker.total = max(1, sum(work.values()))

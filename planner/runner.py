@@ -16,9 +16,11 @@ assignments and the raising of constraint penalties until they hold.
 from __future__ import annotations
 
 import math
+import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,6 +37,7 @@ from planner.objective import (
     prefix_objective,
     problem_objective,
 )
+from planner.parallel import Executor, Shipment
 from planner.problem import Problem
 from planner.progress import Cancelled, Tracker
 from planner.repair import Router
@@ -69,12 +72,19 @@ class LevelSpec:
 @dataclass
 class Group:
     """Robot starts optimised together for one objective (the whole team, or one type under spectral
-    planning); ``refine``: starts in region triangles become variables of the optimisation.
+    planning); ``refine``: starts in region triangles become variables of the optimisation; ``band``: the
+    type whose spectral band is the ergodic target (None: the whole map), so that another process can
+    rebuild the objective (:meth:`Runner.group`).
     """
 
     robot_starts: list[RobotStart]
     objective: Objective
     refine: bool = False
+    band: int | None = None
+
+    def shipped(self) -> tuple[list[RobotStart], int | None, bool]:
+        """What another process needs to rebuild this group (:meth:`Runner.group`)."""
+        return self.robot_starts, self.band, self.refine
 
 
 @dataclass
@@ -167,13 +177,90 @@ def screening_factor(problem: Problem) -> int:
     return factor
 
 
-class Runner:
-    """Holds a problem, its progress tracker and deadline, and runs the optimisations of one planning run."""
+ShippedGroup = tuple[list[RobotStart], int | None, bool]
+ShippedState = tuple[Array, int, str, LevelResult] | None
+"""An optimisation's state after a level: parameters, the level's time factor, initial path, result."""
 
-    def __init__(self, problem: Problem, tracker: Tracker, deadline: float | None = None) -> None:
+
+@dataclass
+class RunnerRecipe:
+    """What a worker process needs to run a planning run's tasks: the problem and the run's deadline
+    (wall-clock seconds since the epoch, so it holds in another process).
+    """
+
+    problem: Problem
+    wall_deadline: float | None
+
+    def build(self) -> Runner:
+        """A runner of the problem in this process, with the run's deadline and a tracker of its own."""
+        deadline = None if self.wall_deadline is None else time.perf_counter() + (self.wall_deadline - time.time())
+        tracker = Tracker(None, 1.0)
+        tracker.cap = sys.maxsize  # counts everything: the parent adds the units to its own stage
+        return Runner(self.problem, tracker, deadline)
+
+
+@dataclass
+class Remote:
+    """A task's value and what it counted in its process (added to the parent runner's counts)."""
+
+    value: Any
+    units: int
+    iterations: int
+    screened: int
+    timed_out: bool
+    nonfinite: bool
+
+
+def _remote(runner: Runner, item: tuple[Any, Any]) -> Remote:
+    """Run ``fn(runner, payload)`` in a worker process, counting its work units and flags."""
+    fn, payload = item
+    tracker = runner.tracker
+    done, iterations, screened = tracker.done, tracker.iterations, runner.screened
+    runner.timed_out = runner.nonfinite = False
+    value = fn(runner, payload)
+    return Remote(
+        value,
+        tracker.done - done,
+        tracker.iterations - iterations,
+        runner.screened - screened,
+        runner.timed_out,
+        runner.nonfinite,
+    )
+
+
+def _screen_task(runner: Runner, groups: list[ShippedGroup]) -> float:
+    """Screen one start assignment (:meth:`Runner.screen`)."""
+    return runner.screen([runner.group(*g) for g in groups])
+
+
+def _advance_task(
+    runner: Runner, item: tuple[list[ShippedGroup], list[ShippedState], int, str]
+) -> tuple[float, list[ShippedState]]:
+    """Advance one candidate's optimisations by one level of the schedule (:meth:`Runner.advance_many`)."""
+    shipped, states, level_index, stage = item
+    runs = [runner.setup(runner.group(*g)) for g in shipped]
+    for opt, state in zip(runs, states, strict=True):
+        runner.restore(opt, state)
+    level = runner.schedule[level_index]
+    total = sum(runner.advance(opt, level, stage) for opt in runs)
+    return total, [runner.state_of(opt) for opt in runs]
+
+
+class Runner:
+    """Holds a problem, its progress tracker and deadline, and runs the optimisations of one planning run.
+
+    ``executor`` (:mod:`planner.parallel`) runs the independent pieces of screening and successive halving
+    in other processes; without one (or with one process) everything runs here, with the same result.
+    """
+
+    def __init__(
+        self, problem: Problem, tracker: Tracker, deadline: float | None = None, executor: Executor | None = None
+    ) -> None:
         self.problem = problem
         self.tracker = tracker
         self.deadline = deadline
+        self.executor = executor if executor is not None and executor.processes > 1 else None
+        self._shipment: Shipment | None = None
         self.options = options = problem.spec.options
         kind = objective_kind(problem)
         self.schedule = schedule(problem.horizon_steps, options.levels, options.max_iterations, options.tolerance)
@@ -199,14 +286,96 @@ class Runner:
         """The problem's objective against an ergodic ``target`` (default: the whole map's ``phi``)."""
         return problem_objective(self.problem, target)
 
+    def group(self, robot_starts: list[RobotStart], band: int | None = None, refine: bool = False) -> Group:
+        """A group of robot starts against the whole map (``band`` None) or type ``band``'s spectral band."""
+        target = None if band is None else self.targets[band]
+        return Group(robot_starts, self.objective(target), refine, band)
+
     def groups(self, robot_starts: list[RobotStart], refine: bool = False) -> list[Group]:
         """Robot starts as optimisation groups: the whole team, or one group per type on its spectral band."""
         if not self.spectral:
-            return [Group(robot_starts, self.objective(), refine)]
+            return [self.group(robot_starts, None, refine)]
         return [
-            Group([s for s in robot_starts if s.type_index == ti], self.objective(self.targets[ti]), refine)
+            self.group([s for s in robot_starts if s.type_index == ti], ti, refine)
             for ti in range(len(self.problem.types))
         ]
+
+    # ---- maps over processes -------------------------------------------------------------------------
+    @property
+    def processes(self) -> int:
+        """How many processes the independent pieces of work are spread over."""
+        return 1 if self.executor is None else self.executor.processes
+
+    def _parallel(self, n_items: int) -> bool:
+        return self.executor is not None and n_items > 1
+
+    def _map(self, fn: Any, payloads: Sequence[Any]) -> list[Any]:
+        """``[fn(runner, payload) ...]`` over the executor's processes; their counts are added to this
+        runner's as each finishes (so the progress moves), the values returned in order.
+        """
+        assert self.executor is not None
+        if self._shipment is None:
+            wall = None if self.deadline is None else time.time() + (self.deadline - time.perf_counter())
+            self._shipment = self.executor.ship(RunnerRecipe(self.problem, wall))
+        tracker = self.tracker
+        stage = tracker.current or "planning"
+        n = len(payloads)
+
+        def poll(finished: list[Remote]) -> None:
+            for r in finished:
+                tracker.tick(r.units)
+                tracker.iterations += r.iterations
+                self.screened += r.screened
+                self.timed_out |= r.timed_out
+                self.nonfinite |= r.nonfinite
+            tracker.report(stage, f"{stage}: {n} optimisations in {self.processes} processes")
+
+        results: list[Remote] = self.executor.map(_remote, self._shipment, [(fn, p) for p in payloads], poll)
+        return [r.value for r in results]
+
+    def screen_many(self, candidates: Sequence[list[Group]]) -> list[float]:
+        """:meth:`screen` of each start assignment (in other processes when there is an executor)."""
+        if not self._parallel(len(candidates)):
+            return [self.screen(groups) for groups in candidates]
+        if self._stop():
+            self.timed_out = True
+            return [math.inf] * len(candidates)
+        values: list[float] = self._map(_screen_task, [[g.shipped() for g in groups] for groups in candidates])
+        best = self.tracker.best
+        low = min(values)
+        if best is None or low < best:
+            self.tracker.best = low
+        return values
+
+    def state_of(self, opt: Optimisation) -> ShippedState:
+        """An optimisation's state after its last level, to move it to another process."""
+        if opt.x is None or opt.program is None or opt.result is None:
+            return None
+        return opt.x, opt.program.factor, opt.initial, opt.result
+
+    def restore(self, opt: Optimisation, state: ShippedState) -> None:
+        """Put a state from :meth:`state_of` into a freshly set up optimisation of the same group."""
+        if state is None:
+            return
+        x, factor, initial, result = state
+        opt.x, opt.program, opt.initial, opt.result = x, self._program(opt, factor), initial, result
+
+    def advance_many(self, candidates: Sequence[list[Optimisation]], level_index: int, stage: str) -> list[float]:
+        """:meth:`advance` every optimisation of each candidate by level ``level_index`` of the schedule;
+        returns each candidate's summed objective (candidates in other processes when there is an executor).
+        """
+        level = self.schedule[level_index]
+        if not self._parallel(len(candidates)):
+            return [sum(self.advance(opt, level, stage) for opt in runs) for runs in candidates]
+        payloads = [
+            ([opt.group.shipped() for opt in runs], [self.state_of(opt) for opt in runs], level_index, stage)
+            for runs in candidates
+        ]
+        out: list[tuple[float, list[ShippedState]]] = self._map(_advance_task, payloads)
+        for runs, (_, states) in zip(candidates, out, strict=True):
+            for opt, state in zip(runs, states, strict=True):
+                self.restore(opt, state)
+        return [total for total, _ in out]
 
     # ---- work units --------------------------------------------------------------------------------
     def level_units(self, level: LevelSpec, inits: Sequence[str]) -> int:
@@ -422,16 +591,16 @@ class Runner:
         protected_runs = [self.setup(group) for group in protected] if protected else []
         alive = list(range(len(runs)))
         score = dict.fromkeys(alive, math.inf)
-        for index, level in enumerate(self.schedule):
+        for index in range(len(self.schedule)):
             if self._stop():  # out of time: the best candidate so far goes on alone
                 self.timed_out = True
                 alive = alive[:1]
                 if index == 0:
                     protected_runs = []
-            for cand in alive:
-                score[cand] = sum(self.advance(opt, level, stage) for opt in runs[cand])
-            for opt in protected_runs:
-                self.advance(opt, level, stage)
+            batch = [runs[cand] for cand in alive] + ([protected_runs] if protected_runs else [])
+            values = self.advance_many(batch, index, stage)
+            for cand, value in zip(alive, values, strict=False):
+                score[cand] = value
             alive.sort(key=lambda cand: score[cand])
             if index < len(self.schedule) - 1:
                 alive = alive[: max(1, math.ceil(len(alive) / 2))]

@@ -28,6 +28,8 @@ Array = NDArray[np.float64]
 Assignment = tuple[tuple[int, ...], ...]
 """Per type, a sorted tuple of option indices (one per robot of the type)."""
 Score = Callable[[list["RobotStart"]], float]
+ScoreMany = Callable[[list[list["RobotStart"]]], list[float]]
+"""Scores of a batch of assignments (each a list of robot starts), in order."""
 
 
 @dataclass
@@ -168,39 +170,61 @@ def assignment_starts(problem: Problem, type_indices: Sequence[int], assign: Ass
 
 
 def multiset_search(
-    problem: Problem, type_indices: Sequence[int], score: Score, budget: int
+    problem: Problem,
+    type_indices: Sequence[int],
+    score: Score,
+    budget: int,
+    score_many: ScoreMany | None = None,
 ) -> list[tuple[float, Assignment]]:
     """Screen per-robot start assignments of the given types; returns ``(score, assignment)`` best first.
 
     Exhaustive when the number of multisets is within ``budget``, otherwise coordinate descent over robots
-    from the best shared option, screening at most ``budget`` assignments.
+    from the best shared option, screening at most ``budget`` assignments. The assignments that do not
+    depend on one another's scores (all of them when exhaustive; one type's shared options; one robot's
+    moves) are scored as one batch by ``score_many`` when given (e.g. in several processes), else one by
+    one by ``score``; the search and its result are the same either way.
     """
     types = [problem.types[ti] for ti in type_indices]
     cache: dict[Assignment, float] = {}
 
-    def value(assign: Assignment) -> float:
-        key = tuple(tuple(sorted(c)) for c in assign)
-        if key not in cache:
-            cache[key] = score(assignment_starts(problem, type_indices, key))
-        return cache[key]
+    def key_of(assign: Assignment) -> Assignment:
+        return tuple(tuple(sorted(c)) for c in assign)
+
+    def batch(assigns: Sequence[Assignment], force: bool = False) -> int:
+        """Score, in order, the assignments not seen yet while the budget lasts (``force``: whatever the
+        budget); returns how many of ``assigns`` the budget allowed (seen or scored), a prefix.
+        """
+        new: list[Assignment] = []
+        allowed = 0
+        for assign in assigns:
+            if not force and len(cache) + len(new) >= budget:
+                break
+            key = key_of(assign)
+            if key not in cache and key not in new:
+                new.append(key)
+            allowed += 1
+        if new:
+            starts = [assignment_starts(problem, type_indices, key) for key in new]
+            values = score_many(starts) if score_many is not None else [score(s) for s in starts]
+            cache.update(zip(new, values, strict=True))
+        return allowed
 
     per_type = [list(itertools.combinations_with_replacement(range(len(t.options)), t.count)) for t in types]
     total = math.prod(len(c) for c in per_type)
     if total <= budget:
-        for assign in itertools.product(*per_type):
-            value(assign)
+        batch(list(itertools.product(*per_type)))
     else:
         # start: every robot of a type at the same option, the best such by screening
         current: Assignment = tuple((0,) * t.count for t in types)
         for k, t in enumerate(types):
+            trials = [
+                tuple((o,) * tt.count if j == k else c for j, (tt, c) in enumerate(zip(types, current, strict=True)))
+                for o in range(len(t.options))
+            ]
+            allowed = batch(trials)
             best_o, best_s = 0, math.inf
-            for o in range(len(t.options)):
-                if len(cache) >= budget:
-                    break
-                trial = tuple(
-                    (o,) * tt.count if j == k else c for j, (tt, c) in enumerate(zip(types, current, strict=True))
-                )
-                s = value(trial)
+            for o, trial in enumerate(trials[:allowed]):
+                s = cache[key_of(trial)]
                 if s < best_s:
                     best_o, best_s = o, s
             current = tuple(
@@ -211,25 +235,35 @@ def multiset_search(
             improved = False
             for k, t in enumerate(types):
                 for r in range(t.count):
-                    base = value(current)
-                    best_assign, best_s = current, base
+                    batch([current], force=True)
+                    base = cache[key_of(current)]
+                    moves: list[Assignment] = []
                     for o in range(len(t.options)):
-                        if o == current[k][r] or len(cache) >= budget:
+                        if o == current[k][r]:
                             continue
                         combo = list(current[k])
                         combo[r] = o
-                        trial = tuple(tuple(combo) if j == k else c for j, c in enumerate(current))
-                        s = value(trial)
+                        moves.append(tuple(tuple(combo) if j == k else c for j, c in enumerate(current)))
+                    allowed = batch(moves)
+                    best_assign, best_s = current, base
+                    for trial in moves[:allowed]:
+                        s = cache[key_of(trial)]
                         if s < best_s - 1e-15:
                             best_assign, best_s = trial, s
                     if best_assign != current:
-                        current = tuple(tuple(sorted(c)) for c in best_assign)
+                        current = key_of(best_assign)
                         improved = True
     return sorted((s, a) for a, s in cache.items())
 
 
 def spectral_seeded_search(
-    problem: Problem, score_type: Callable[[int, list[RobotStart]], float], score_joint: Score, budget: int, keep: int
+    problem: Problem,
+    score_type: Callable[[int, list[RobotStart]], float],
+    score_joint: Score,
+    budget: int,
+    keep: int,
+    score_type_many: Callable[[int, list[list[RobotStart]]], list[float]] | None = None,
+    score_joint_many: ScoreMany | None = None,
 ) -> list[tuple[float, Assignment]]:
     """Start search for a heterogeneous team whose joint assignment space exceeds the screening budget.
 
@@ -237,20 +271,23 @@ def spectral_seeded_search(
     spectral band; separable, so the budget goes much further), each type getting an equal share of
     ``budget`` (:func:`type_budget`), then the per-type best ``keep`` are combined (the best of every type,
     and each type's runners-up with the others' best) and the combinations screened jointly
-    (``score_joint``).
+    (``score_joint``). The ``*_many`` variants score a batch at once (see :func:`multiset_search`).
     """
     n_types = len(problem.types)
     per_type = []
     share = type_budget(problem, budget, keep)
     for ti in range(n_types):
-        ranked = multiset_search(problem, [ti], functools.partial(score_type, ti), share)
+        many = functools.partial(score_type_many, ti) if score_type_many is not None else None
+        ranked = multiset_search(problem, [ti], functools.partial(score_type, ti), share, many)
         per_type.append([a[0] for _, a in ranked[:keep]])
     combos = {tuple(best[0] for best in per_type)}
     for ti, lst in enumerate(per_type):
         for alt in lst[1:]:
             combos.add(tuple(alt if j == ti else per_type[j][0] for j in range(n_types)))
-    scored = [(score_joint(assignment_starts(problem, list(range(n_types)), combo)), combo) for combo in sorted(combos)]
-    return sorted(scored)
+    ordered = sorted(combos)
+    starts = [assignment_starts(problem, list(range(n_types)), combo) for combo in ordered]
+    values = score_joint_many(starts) if score_joint_many is not None else [score_joint(s) for s in starts]
+    return sorted(zip(values, ordered, strict=True))
 
 
 def type_budget(problem: Problem, budget: int, keep: int) -> int:

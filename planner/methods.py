@@ -254,6 +254,57 @@ def _run_multi_optimized(runner: Runner, work: Work) -> tuple[list[Solution], st
     return best, f"{how} ({runner.screened} assignments screened)"
 
 
+SCREEN_SHARE = 0.35
+"""Share of ``time_budget_s`` (times the processes) that ``multi_optimized``'s screening is sized to take
+(:func:`sized_screen_budget`)."""
+
+
+def team_screen_budget(problem: Problem) -> int:
+    """The screening a team deserves: at least ``options.screen_budget``'s default, and at least one full
+    pass of the start search (every type's shared options, then every robot's moves to each other option),
+    so a team of 24 is not judged on the screenings that suit 4.
+    """
+    default = type(problem.spec.options).model_fields["screen_budget"].default
+    one_pass = sum(len(t.options) + t.count * max(0, len(t.options) - 1) for t in problem.types)
+    return max(int(default), one_pass)
+
+
+def sized_screen_budget(problem: Problem, method: str, processes: int = 1) -> int:
+    """How many start assignments ``multi_optimized`` screens on ``problem`` with ``processes`` processes.
+
+    ``options.screen_budget`` when the problem file sets it. Otherwise the team's budget
+    (:func:`team_screen_budget`), and, under a ``time_budget_s``, at most what fits in :data:`SCREEN_SHARE`
+    of it by this machine's measured speed (the work model of one screening, :func:`estimate_work`,
+    spread over ``processes``): a large team then screens fewer assignments rather than spending its whole
+    budget screening; never fewer than ``refine_top + 1``.
+    """
+    options = problem.spec.options
+    if method != "multi_optimized" or "screen_budget" in options.model_fields_set:
+        return options.screen_budget
+    budget = team_screen_budget(problem)
+    if options.time_budget_s is None:
+        return budget
+    trial = _with_screen_budget(problem, budget)
+    runner = Runner(trial, Tracker(None, 1.0))
+    work = _work_multi_optimized(runner)
+    n_screens = work["screening"] / max(1, runner.screen_units())
+    screening_s = estimate_work(trial, _work_multi_optimized).stages.get("screening", 0.0)
+    if n_screens <= 0 or screening_s <= 0:
+        return budget
+    per_screen_s = screening_s / n_screens
+    fit = int(SCREEN_SHARE * options.time_budget_s * max(1, processes) / per_screen_s)
+    return max(options.refine_top + 1, min(budget, fit))
+
+
+def _with_screen_budget(problem: Problem, budget: int) -> Problem:
+    """``problem`` with ``options.screen_budget`` set to ``budget`` (the same problem when it already is)."""
+    spec = problem.spec
+    if spec.options.screen_budget == budget:
+        return problem
+    options = spec.options.model_copy(update={"screen_budget": budget})
+    return dataclasses.replace(problem, spec=spec.model_copy(update={"options": options}))
+
+
 METHOD_TABLE: dict[str, MethodSpec] = {
     "fixed": MethodSpec(_work_one, _run_fixed),
     "single_random": MethodSpec(_work_one, _run_single_random),
@@ -375,10 +426,13 @@ def plan(
         raise InvalidProblemError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
     if method in PATTERN_TABLE:
         return _plan_pattern(problem, method, callback, callback_interval_s, t_start)
+    executor = executor if executor is not None else current_executor()
+    processes = 1 if executor is None else executor.processes
+    problem = _with_screen_budget(problem, sized_screen_budget(problem, method, processes))
     options = problem.spec.options
     deadline = None if options.time_budget_s is None else t_start + options.time_budget_s
     tracker = Tracker(callback, callback_interval_s)
-    runner = Runner(problem, tracker, deadline, executor if executor is not None else current_executor())
+    runner = Runner(problem, tracker, deadline, executor)
     entry = METHOD_TABLE[method]
     work = entry.work(runner)
     tracker.total = max(1, sum(work.values()))
@@ -436,6 +490,8 @@ def plan(
             "initial_paths": [sol.initial for sol in sols],
             "repaired": repaired,
             "estimate_s": tracker.estimate.seconds if tracker.estimate is not None else None,
+            "processes": runner.processes,
+            "screen_budget": options.screen_budget,
         },
     )
     tracker.done = tracker.total

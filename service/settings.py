@@ -109,6 +109,13 @@ class Settings(BaseSettings):
         "and every job runs under this time budget (or its options.time_budget_s, when smaller)",
     )
     idle_poll_s: float = Field(default=1.0, gt=0, description="local workers look for work at least this often")
+    plan_processes: int | None = Field(
+        default=None,
+        ge=1,
+        le=256,
+        description="processes one job's planning is spread over (screening, successive halving): local "
+        "processes of the worker in embedded mode, Celery tasks in distributed mode; default: the worker count",
+    )
     enable_test_processes: bool = Field(default=False, description="expose the internal 'sleep' process")
 
     @field_validator("api_keys", "cors_origins", mode="before")
@@ -122,6 +129,15 @@ class Settings(BaseSettings):
     def worker_count(self) -> int:
         """Number of local worker processes: the setting, else the number of usable cores."""
         return self.workers if self.workers is not None else usable_cores()
+
+    @property
+    def plan_process_count(self) -> int:
+        """Processes one job's planning is spread over: the setting, else :attr:`worker_count`.
+
+        A job alone on the machine then uses every worker's core; jobs side by side share the cores (the
+        extra processes run at the workers' low priority and end with the job).
+        """
+        return self.plan_processes if self.plan_processes is not None else self.worker_count
 
     @property
     def api_worker_count(self) -> int:

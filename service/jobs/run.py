@@ -15,6 +15,7 @@ from typing import TypeVar
 
 import sqlalchemy as sa
 
+from planner.parallel import Executor, use_executor
 from service.jobs.artifacts import ArtifactStore
 from service.jobs.context import JobCancelledError, JobContext, worker_name
 from service.jobs.store import JobStatus, JobStore
@@ -54,6 +55,7 @@ def run_job(
     lease: str | None = None,
     hard_stop: bool = False,
     shutdown: threading.Event | None = None,
+    executor: Executor | None = None,
 ) -> JobStatus | None:
     """Claim (unless ``lease`` is given) and run one job; return its final status, None if not claimed.
 
@@ -69,6 +71,9 @@ def run_job(
         A lease already obtained by :meth:`JobStore.claim_next`.
     hard_stop, shutdown
         See :class:`JobContext`.
+    executor
+        Spreads the job's planning over processes (:mod:`planner.parallel`): the worker's local pool in
+        embedded mode, a group of Celery tasks in distributed mode; None plans in this process.
     """
     own_store = store is None
     store = store or JobStore(settings.sqlalchemy_url, schema=settings.database_schema)
@@ -91,7 +96,8 @@ def run_job(
         ctx.start()
         try:
             process = get_process(job.process_id, settings)
-            result = process.run(ctx, job.inputs)
+            with use_executor(executor):
+                result = process.run(ctx, job.inputs)
             ctx.check()
         except (JobCancelledError, StopIteration):
             ctx.stop()

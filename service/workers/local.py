@@ -8,6 +8,7 @@ job). SIGTERM asks it to stop: a running job is handed back to the queue.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import select
@@ -16,8 +17,10 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator
 from typing import Any
 
+from planner.parallel import ProcessMap
 from planner.runtime import limit_blas_threads, single_thread_env
 from service.settings import Settings
 from service.workers.dispatch import Mode
@@ -163,6 +166,21 @@ class ExternalPoolDispatcher:
         return os.getppid() == self._parent
 
 
+@contextlib.contextmanager
+def job_executor(settings: Settings) -> Iterator[ProcessMap | None]:
+    """The local processes one job's planning is spread over (``settings.plan_process_count``; none for 1).
+
+    The pool's processes start on the job's first parallel step (``spawn``: a fresh interpreter each, about
+    a second), run at the worker's priority, end with the job, and die with the worker if it is killed.
+    """
+    n = settings.plan_process_count
+    if n <= 1:
+        yield None
+        return
+    with ProcessMap(n) as executor:
+        yield executor
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the worker loop until SIGTERM or the API goes away."""
     args = sys.argv[1:] if argv is None else argv
@@ -201,10 +219,20 @@ def main(argv: list[str] | None = None) -> int:
             claimed = None
         if claimed is not None:
             job_id, lease = claimed
-            try:
-                run_job(job_id, settings, store=store, lease=lease, hard_stop=True, shutdown=shutdown)
-            except Exception:
-                logger.exception("job %s crashed the worker loop", job_id)
+            # the job's own pool of planning processes, ended with the job (none is left between jobs)
+            with job_executor(settings) as executor:
+                try:
+                    run_job(
+                        job_id,
+                        settings,
+                        store=store,
+                        lease=lease,
+                        hard_stop=True,
+                        shutdown=shutdown,
+                        executor=executor,
+                    )
+                except Exception:
+                    logger.exception("job %s crashed the worker loop", job_id)
             continue
         if not parent_alive:
             break

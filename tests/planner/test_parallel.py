@@ -70,3 +70,25 @@ def test_cancel_ends_the_pool() -> None:
         result = plan(spec, callback=stop_soon, callback_interval_s=0.0, executor=executor)
         assert result.status == "cancelled"
         assert executor.pids() == []
+
+
+def test_screen_budget_grows_with_the_team_and_fits_the_time() -> None:
+    from planner.methods import sized_screen_budget, team_screen_budget
+    from planner.problem import build_problem
+
+    doc = small_problem()
+    doc["options"] = {k: v for k, v in doc["options"].items() if k != "screen_budget"}
+    small = build_problem(ProblemSpec.model_validate(doc))
+    assert sized_screen_budget(small, "multi_optimized") == 120  # a small team keeps the default
+    big_doc = small_problem()
+    big_doc["team"][0]["count"] = 24
+    big_doc["team"][0]["start_candidates"] = [[0.05 + 0.1 * i, 0.05] for i in range(10)]
+    big = build_problem(ProblemSpec.model_validate(big_doc))
+    assert team_screen_budget(big) == 10 + 24 * 9  # one pass of the start search
+    assert sized_screen_budget(big, "multi_optimized") == 226
+    tight = dict(big_doc, options={**big_doc["options"], "time_budget_s": 2.0})
+    one = sized_screen_budget(build_problem(ProblemSpec.model_validate(tight)), "multi_optimized", 1)
+    two = sized_screen_budget(build_problem(ProblemSpec.model_validate(tight)), "multi_optimized", 2)
+    assert 3 <= one < 226 and one <= two <= 2 * one + 1
+    given = dict(big_doc, options={**big_doc["options"], "screen_budget": 7, "time_budget_s": 2.0})
+    assert sized_screen_budget(build_problem(ProblemSpec.model_validate(given)), "multi_optimized", 2) == 7

@@ -1,4 +1,5 @@
-"""The Celery application of distributed mode: one task, which calls the same job function as embedded mode.
+"""The Celery application of distributed mode: one task, which calls the same job function as embedded mode,
+and the helper task that spreads a job's planning over the workers (:mod:`service.workers.celery_map`).
 
 :class:`CeleryDispatcher` sends the tasks (in the API) and reaps jobs whose worker stopped answering.
 Tasks are acknowledged late and rejected (requeued) when their worker process is lost; a worker takes one
@@ -23,6 +24,7 @@ from celery.signals import task_received, worker_process_init, worker_ready
 
 from service.jobs.store import JobStore
 from service.settings import Settings, get_settings
+from service.workers.celery_map import celery_executor, register_help_task
 from service.workers.dispatch import Mode
 
 TASK_NAME = "ergosar.run_job"
@@ -75,8 +77,12 @@ def make_celery(settings: Settings) -> Celery:
         # imported when a task runs: the API builds this app only to send tasks
         from service.jobs.run import run_job
 
-        return run_job(job_id, get_settings(), hard_stop=True)
+        worker_settings = get_settings()
+        # the job's planning spread over the workers: a group of helper tasks (service.workers.celery_map)
+        with celery_executor(app, worker_settings) as executor:
+            return run_job(job_id, worker_settings, hard_stop=True, executor=executor)
 
+    register_help_task(app, settings)
     return app
 
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -140,12 +141,239 @@ def team24(budget_s: float) -> dict[str, Any]:
     }
 
 
+# ---- through the API ------------------------------------------------------------------------------------
+
+
+def site_raster(path: Path) -> list[float]:
+    """A grey GeoTIFF over the site's canvas (UTM 4N, 2 m pixels); returns the canvas's UTM bounds."""
+    import json
+
+    import pyproj
+    import rasterio
+    from detection_problems import LAHAINA, SITE_H, SITE_W
+    from rasterio.transform import from_origin
+
+    doc = json.loads(LAHAINA.read_text())
+    to_utm = pyproj.Transformer.from_crs("EPSG:4326", "EPSG:32604", always_xy=True)
+    xs, ys = [], []
+    for f in doc["features"]:
+        if f["properties"].get("class", "") not in ("Building", "Damaged Building"):
+            continue
+        for ring in f["geometry"]["coordinates"] if f["geometry"]["type"] == "Polygon" else []:
+            for lon, lat in ring:
+                x, y = to_utm.transform(lon, lat)
+                xs.append(x)
+                ys.append(y)
+    cx, cy = 0.5 * (min(xs) + max(xs)), 0.5 * (min(ys) + max(ys))
+    x0, y0 = cx - SITE_W / 2, cy - SITE_H / 2
+    px = 2.0
+    w, h = int(SITE_W / px), int(SITE_H / px)
+    data = np.full((3, h, w), 128, dtype=np.uint8)
+    with rasterio.open(
+        path, "w", driver="GTiff", width=w, height=h, count=3, dtype="uint8", crs="EPSG:32604",
+        transform=from_origin(x0, y0 + SITE_H, px, px),
+    ) as dst:  # fmt: skip
+        dst.write(data)
+    return [x0, y0, x0 + SITE_W, y0 + SITE_H]
+
+
+def api_inputs(raster_id: str, bounds: list[float], uav: int, ugv: int, horizon_s: float, budget_s: float) -> dict:
+    """plan-search inputs: the site, the Lahaina damage labels, the start zones of lahaina_doc in lon/lat."""
+    import json
+
+    import pyproj
+    from detection_problems import LAHAINA
+
+    to_ll = pyproj.Transformer.from_crs("EPSG:32604", "EPSG:4326", always_xy=True)
+    x0, y0 = bounds[0], bounds[1]
+    base = lahaina_doc()
+    features = []
+    for member in base["team"]:
+        for k, region in enumerate(member["start_regions"]):
+            ring = [list(to_ll.transform(x0 + x, y0 + y)) for x, y in region]
+            ring.append(ring[0])
+            features.append(
+                {
+                    "type": "Feature",
+                    "properties": {"name": f"{member['name']}-{k}", "robot_types": [member["name"]]},
+                    "geometry": {"type": "Polygon", "coordinates": [ring]},
+                }
+            )
+    labels = json.loads(LAHAINA.read_text())
+    damage = {
+        "type": "FeatureCollection",
+        "features": [
+            {"type": "Feature", "geometry": f["geometry"], "properties": {"damage": "destroyed"}}
+            for f in labels["features"]
+            if f["properties"].get("class", "") == "Damaged Building" and f["geometry"]["type"] == "Polygon"
+        ],
+    }
+    uav_member = {"name": "uav", "count": uav, "motion": {"model": "integrator", "max_speed": 8.0},
+                  "sensor": {"model": "gaussian", "sigma": 25.0, "detection_prob": 0.6}}  # fmt: skip
+    ugv_member = {"name": "ugv", "count": ugv,
+                  "motion": {"model": "diff_drive", "max_speed": 2.0, "max_curvature": 0.2},
+                  "sensor": {"model": "gaussian", "sigma": 6.0, "detection_prob": 0.95}}  # fmt: skip
+    return {
+        "orthomosaic": {"href": f"/rasters/{raster_id}"},
+        "damage": damage,
+        "start_zones": {"type": "FeatureCollection", "features": features},
+        "team": [uav_member, ugv_member],
+        "horizon_s": horizon_s,
+        "dt_s": 2.0,
+        "method": "multi_optimized",
+        "seed": 0,
+        "options": {"objective": "detection", "planning_grid": 440, "time_budget_s": budget_s},
+    }
+
+
+def through_api(jobs: dict[str, tuple[int, int, float, float]]) -> dict[str, Any]:
+    """Jobs (name: uav, ugv, horizon_s, time_budget_s) one after the other through an embedded service with
+    2 workers (each job's planning over 2 processes)."""
+    import subprocess
+    import tempfile
+
+    import httpx
+
+    tmp = Path(tempfile.mkdtemp(prefix="ergosar-scale-"))
+    raster = tmp / "site.tif"
+    bounds = site_raster(raster)
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    env = {k: v for k, v in os.environ.items() if not k.startswith("ERGOSAR_")}
+    # the workers at normal priority: on a machine shared with niced work, SCHED_IDLE workers would get
+    # only its leftovers, and the measurement would be of the others' load
+    env.update(ERGOSAR_DATA_DIR=str(tmp / "data"), ERGOSAR_WORKERS="2", OPENBLAS_NUM_THREADS="1",
+               ERGOSAR_WORKER_NICE="0", ERGOSAR_WORKER_IDLE="false")  # fmt: skip
+    log = (tmp / "serve.log").open("ab")
+    server = subprocess.Popen(
+        [sys.executable, "-m", "ergosar", "serve", "--port", str(port), "--log-level", "warning"],
+        env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+    )  # fmt: skip
+    url = f"http://127.0.0.1:{port}"
+    out: dict[str, Any] = {"log": str(tmp / "serve.log")}
+    try:
+        for _ in range(300):
+            try:
+                if httpx.get(url + "/health", timeout=2).status_code == 200:
+                    break
+            except httpx.HTTPError:
+                pass
+            time.sleep(0.2)
+        with raster.open("rb") as fh:
+            rid = httpx.post(url + "/rasters", files={"file": ("site.tif", fh, "image/tiff")}, timeout=120).json()["id"]
+        for name, (uav, ugv, horizon, budget) in jobs.items():
+            body = {"inputs": api_inputs(rid, bounds, uav, ugv, horizon, budget)}
+            t0 = time.perf_counter()
+            r = httpx.post(url + "/processes/plan-search/execution", json=body, timeout=120)
+            if r.status_code >= 300:
+                out[name] = {"error": r.text[:500]}
+                continue
+            job = r.json()["jobID"]
+            status: dict[str, Any] = {}
+            while True:
+                status = httpx.get(f"{url}/jobs/{job}", timeout=30).json()
+                if status["status"] in ("successful", "failed", "dismissed"):
+                    break
+                time.sleep(2.0)
+            wall = time.perf_counter() - t0
+            res: dict[str, Any] = {"wall": wall, "status": status["status"], "message": status.get("message")}
+            if status["status"] == "successful":
+                doc = httpx.get(f"{url}/jobs/{job}/results", timeout=60).json()
+                metrics = doc.get("metrics", doc)
+                res["detected"] = _find(metrics, "detected_100")
+                res["estimate_s"] = status.get("estimate_s")
+            out[name] = res
+            print(name, res, flush=True)
+    finally:
+        server.terminate()
+        try:
+            server.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            server.kill()
+        log.close()
+        shutil.rmtree(tmp, ignore_errors=True)
+    return out
+
+
+def celery_speedup(doc: dict[str, Any], redis_url: str) -> dict[str, Any]:
+    """The same plan in this process alone, then as a distributed job's task with one other Celery worker
+    (``ergosar worker --concurrency 1``) taking the helper tasks: two workers' worth of processes."""
+    import subprocess
+    import tempfile
+    import uuid
+
+    from service.settings import Settings
+    from service.workers.celery_app import make_celery
+    from service.workers.celery_map import celery_executor
+
+    spec = ProblemSpec.model_validate(doc)
+    tmp = Path(tempfile.mkdtemp(prefix="ergosar-scale-celery-"))
+    queue = f"ergosar-scale-{uuid.uuid4().hex[:8]}"
+    env = {k: v for k, v in os.environ.items() if not k.startswith("ERGOSAR_")}
+    env.update(ERGOSAR_BROKER_URL=redis_url, ERGOSAR_DATA_DIR=str(tmp), ERGOSAR_CELERY_QUEUE=queue,
+               ERGOSAR_PLAN_PROCESSES="2", OPENBLAS_NUM_THREADS="1", ERGOSAR_WORKER_NICE="0",
+               ERGOSAR_WORKER_IDLE="false")  # fmt: skip
+    log_path = tmp / "worker.log"
+    log = log_path.open("ab")
+    worker = subprocess.Popen(
+        [sys.executable, "-m", "ergosar", "worker", "--concurrency", "1", "--hostname", f"{queue}@%h"],
+        env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+    )  # fmt: skip
+    try:
+        for _ in range(600):
+            if "ready" in log_path.read_text(errors="replace"):
+                break
+            time.sleep(0.2)
+        t0 = time.perf_counter()
+        one = plan(spec)
+        t_one = time.perf_counter() - t0
+        settings = Settings(broker_url=redis_url, data_dir=tmp, celery_queue=queue, plan_processes=2)
+        app = make_celery(settings)
+        t0 = time.perf_counter()
+        with celery_executor(app, settings) as executor:
+            two = plan(spec, executor=executor)
+        t_two = time.perf_counter() - t0
+        app.close()
+    finally:
+        worker.terminate()
+        try:
+            worker.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            worker.kill()
+        log.close()
+        shutil.rmtree(tmp, ignore_errors=True)
+    return {"one": t_one, "two": t_two, "same": same_plan(one, two), "screened": one.screened}
+
+
+def _find(doc: Any, key: str) -> Any:
+    """The first value of ``key`` anywhere in a JSON document (None if absent)."""
+    if isinstance(doc, dict):
+        if key in doc:
+            return doc[key]
+        for v in doc.values():
+            found = _find(v, key)
+            if found is not None:
+                return found
+    if isinstance(doc, list):
+        for v in doc:
+            found = _find(v, key)
+            if found is not None:
+                return found
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("bench-results/scale.md"))
     ap.add_argument("--parts", default="curve,speedup,team24")
     ap.add_argument("--speedup-steps", type=int, default=151)
     ap.add_argument("--team24-budget", type=float, default=540.0)
+    ap.add_argument("--api-budget", type=float, default=560.0, help="time_budget_s of the 24-robot API job")
+    ap.add_argument("--redis-url", default=os.environ.get("ERGOSAR_BENCH_REDIS_URL", "redis://127.0.0.1:6379/12"))
+    ap.add_argument("--api-smoke", action="store_true", help="part api with two tiny jobs (a check of the set-up)")
     ap.add_argument("--no-doc", action="store_true", help="do not write docs/benchmarks.md")
     args = ap.parse_args(argv)
     parts = set(args.parts.split(","))
@@ -208,6 +436,43 @@ def main(argv: list[str] | None = None) -> int:
             + ", ".join(f"{k} {v:.0f}" for k, v in r["timings"].items()),
         ]
         print(lines[-1], flush=True)
+    if "celery" in parts:
+        r = celery_speedup(team_doc(2, 2, args.speedup_steps), args.redis_url)
+        ratio = r["one"] / r["two"]
+        verdict = "met" if ratio >= 1.7 else f"missed by {1.7 - ratio:.2f}x"
+        lines += [
+            "",
+            f"**Distributed: 1 against 2 Celery workers** (the same problem; the job's task and one other "
+            f"worker's helper tasks through Redis): {r['one']:.1f} s alone, {r['two']:.1f} s with the helper, "
+            f"speed-up {ratio:.2f}x (target >= 1.7x: {verdict}); plans "
+            f"{'the same' if r['same'] else 'DIFFERENT'}.",
+        ]
+        print(lines[-1], flush=True)
+    if "api" in parts:
+        if args.api_smoke:
+            r = through_api({"team24": (2, 1, 60.0, 40.0), "team4": (1, 1, 40.0, 30.0)})
+        else:
+            r = through_api({"team24": (16, 8, 1800.0, args.api_budget), "team4": (2, 2, 600.0, 600.0)})
+        big, small = r.get("team24", {}), r.get("team4", {})
+        lines += ["", "**Through the API** (embedded `ergosar serve`, 2 workers, 2 planning processes per job, "
+                  "a grey 2 m GeoTIFF over the site with the Lahaina damage labels):", "",
+                  "| job | time_budget_s | wall s | status | detected by the horizon |",
+                  "|---|---|---|---|---|"]  # fmt: skip
+        for name, label, budget in (
+            ("team24", "24 robots, 1800 s", args.api_budget),
+            ("team4", "4 robots, 600 s", 600),
+        ):
+            j = r.get(name, {})
+            det = j.get("detected")
+            lines.append(
+                f"| {label} | {budget:g} | {j.get('wall', float('nan')):.0f} | {j.get('status', j.get('error'))} "
+                f"| {det if det is None else f'{det:.3f}'} |"
+            )
+        if big.get("wall") is not None and small.get("detected") is not None and big.get("detected") is not None:
+            lines += ["", f"24 robots within 10 minutes: {'met' if big['wall'] <= 600 else 'missed'} "
+                      f"({big['wall']:.0f} s); detecting at least the 4-robot plan's share: "
+                      f"{'met' if big['detected'] >= small['detected'] else 'missed'}."]  # fmt: skip
+        print("\n".join(lines[-6:]), flush=True)
     lines.append("")
     lines.append(f"Load average after: {load()}.")
     text = "\n".join(lines)

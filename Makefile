@@ -17,7 +17,7 @@ UV_COMPILE = $(VENV)/bin/uv pip compile --quiet --generate-hashes $(LOCK_TARGET)
 # the build backend (pyproject's [build-system] requires) is locked too: the project installs without isolation
 BUILD_REQUIRES = $(PY) -c "import tomllib; print(*tomllib.load(open('pyproject.toml', 'rb'))['build-system']['requires'], sep='\n')"
 
-.PHONY: viewer-assets install lock lock-upgrade base-image run test test-container test-qgis lint format pytest bench bench-planner bench-altitude bench-estimate bench-estimate-full check-mavsdk bench-geo bench-service bench-nogo bench-replan bench-patterns bench-bound bench-faults bench-experiment bench-startup fuzz-api openapi clean
+.PHONY: viewer-assets install lock lock-upgrade base-image run test test-container test-qgis lint format pytest bench bench-planner bench-altitude bench-estimate bench-estimate-full check-mavsdk bench-geo bench-service bench-nogo bench-replan bench-patterns bench-bound bench-scale bench-faults bench-experiment bench-startup fuzz-api openapi clean
 
 install: $(VENV)/.installed
 
@@ -140,6 +140,13 @@ bench-patterns: install
 bench-bound: install
 	mkdir -p bench-results
 	$(PY) benchmarks/bench_bound.py --out bench-results/bound.md
+
+# teams of real size (~25 min, two locked runs): the cost against team size, 1 against 2 processes (local and
+# Celery, Redis db 12), then the 24-robot job through the API; sections scale-* of docs/benchmarks.md
+bench-scale: install
+	mkdir -p bench-results
+	flock /work/notes/bench.lock nice -n 0 $(PY) benchmarks/bench_scale.py --parts curve,speedup,celery --out bench-results/scale.md
+	flock /work/notes/bench.lock nice -n 0 $(PY) benchmarks/bench_scale.py --parts api --out bench-results/scale-api.md
 
 bench-geo: install
 	mkdir -p bench-results

@@ -481,7 +481,9 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_doc:
         from report import write_section
 
-        write_section("scale", text, command=f"python benchmarks/bench_scale.py --parts {args.parts}")
+        # one section per set of parts run together (each measured under its own load)
+        name = "scale-" + "-".join(p for p in ("curve", "speedup", "celery", "team24", "api") if p in parts)
+        write_section(name, text, command=f"flock /work/notes/bench.lock nice -n 0 {' '.join(sys.argv)}")
     print(text)
     return 0
 

@@ -110,7 +110,18 @@ def speedup(doc: dict[str, Any]) -> dict[str, Any]:
         two = plan(spec, executor=executor)
     t_two = time.perf_counter() - t0
     same = same_plan(one, two)
-    return {"one": t_one, "two": t_two, "same": same, "screened": one.screened, "obj": one.objective_value}
+    cpu1, cpu2 = one.info.get("cpu_s", {}), two.info.get("cpu_s", {})
+    return {
+        "one": t_one,
+        "two": t_two,
+        "same": same,
+        "screened": one.screened,
+        "obj": one.objective_value,
+        "cpu_one": cpu1.get("own", float("nan")),
+        "cpu_two_own": cpu2.get("own", float("nan")),
+        "cpu_two_critical": cpu2.get("critical", float("nan")),
+        "cpu_two_workers": cpu2.get("workers", float("nan")),
+    }
 
 
 def team24(budget_s: float) -> dict[str, Any]:
@@ -409,17 +420,22 @@ def main(argv: list[str] | None = None) -> int:
         r = speedup(doc)
         ratio = r["one"] / r["two"]
         verdict = "met" if ratio >= 1.7 else f"missed by {1.7 - ratio:.2f}x"
+        critical = r["cpu_two_own"] + r["cpu_two_critical"]
+        modelled = r["cpu_one"] / critical
         lines += [
             "",
             f"**1 against 2 processes** (4 robots, {args.speedup_steps} samples, the full site, "
             f"multi_optimized, {r['screened']} assignments screened):",
             "",
-            "| processes | wall s | plan |",
-            "|---|---|---|",
-            f"| 1 | {r['one']:.1f} | objective {r['obj']:.6e} |",
-            f"| 2 | {r['two']:.1f} | {'the same (starts, paths, objective)' if r['same'] else 'DIFFERENT'} |",
+            "| processes | wall s | CPU s | plan |",
+            "|---|---|---|---|",
+            f"| 1 | {r['one']:.1f} | {r['cpu_one']:.1f} | objective {r['obj']:.6e} |",
+            f"| 2 | {r['two']:.1f} | {r['cpu_two_own']:.1f} here + {r['cpu_two_workers']:.1f} in the pool "
+            f"| {'the same (starts, paths, objective)' if r['same'] else 'DIFFERENT'} |",
             "",
-            f"Speed-up {ratio:.2f}x (target >= 1.7x: {verdict}).",
+            f"Speed-up in wall time {ratio:.2f}x (target >= 1.7x: {verdict}). In CPU seconds on the critical path "
+            f"(this process's own, plus for each map the busiest pool process's: the wall time with a free core "
+            f"per process) {r['cpu_one']:.1f} s against {critical:.1f} s: {modelled:.2f}x.",
         ]
         print(lines[-5:], flush=True)
     if "team24" in parts:

@@ -420,6 +420,7 @@ def plan(
     if isinstance(problem, ProblemSpec) and ranged_types(problem):
         return _plan_altitudes(problem, method, callback, seed, callback_interval_s)
     t_start = time.perf_counter()
+    cpu_start = time.process_time()
     problem = _problem_of(problem, seed)
     method = method or problem.spec.method
     if method not in METHOD_TABLE and method not in PATTERN_TABLE:
@@ -492,6 +493,11 @@ def plan(
             "estimate_s": tracker.estimate.seconds if tracker.estimate is not None else None,
             "processes": runner.processes,
             "screen_budget": options.screen_budget,
+            "cpu_s": {  # this process's, and its executor's processes' (their busiest per map: "critical")
+                "own": time.process_time() - cpu_start,
+                "workers": runner.map_cpu_s,
+                "critical": runner.critical_cpu_s,
+            },
         },
     )
     tracker.done = tracker.total

@@ -16,6 +16,7 @@ assignments and the raising of constraint penalties until they hold.
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -209,6 +210,8 @@ class Remote:
     screened: int
     timed_out: bool
     nonfinite: bool
+    cpu_s: float = 0.0
+    pid: int = 0
 
 
 def _remote(runner: Runner, item: tuple[Any, Any]) -> Remote:
@@ -217,6 +220,7 @@ def _remote(runner: Runner, item: tuple[Any, Any]) -> Remote:
     tracker = runner.tracker
     done, iterations, screened = tracker.done, tracker.iterations, runner.screened
     runner.timed_out = runner.nonfinite = False
+    cpu = time.process_time()
     value = fn(runner, payload)
     return Remote(
         value,
@@ -225,6 +229,8 @@ def _remote(runner: Runner, item: tuple[Any, Any]) -> Remote:
         runner.screened - screened,
         runner.timed_out,
         runner.nonfinite,
+        time.process_time() - cpu,
+        os.getpid(),
     )
 
 
@@ -261,6 +267,11 @@ class Runner:
         self.deadline = deadline
         self.executor = executor if executor is not None and executor.processes > 1 else None
         self._shipment: Shipment | None = None
+        self.map_cpu_s = 0.0
+        """CPU seconds the executor's processes spent on this run's tasks."""
+        self.critical_cpu_s = 0.0
+        """Sum over the maps of the busiest process's CPU seconds in it: with a core per process and nothing
+        else running, the maps' share of the wall time (a load-independent measure of the spread)."""
         self.options = options = problem.spec.options
         kind = objective_kind(problem)
         self.schedule = schedule(problem.horizon_steps, options.levels, options.max_iterations, options.tolerance)
@@ -331,6 +342,11 @@ class Runner:
             tracker.report(stage, f"{stage}: {n} optimisations in {self.processes} processes")
 
         results: list[Remote] = self.executor.map(_remote, self._shipment, [(fn, p) for p in payloads], poll)
+        per_process: dict[int, float] = {}
+        for r in results:
+            per_process[r.pid] = per_process.get(r.pid, 0.0) + r.cpu_s
+        self.map_cpu_s += sum(per_process.values())
+        self.critical_cpu_s += max(per_process.values(), default=0.0)
         return [r.value for r in results]
 
     def screen_many(self, candidates: Sequence[list[Group]]) -> list[float]:

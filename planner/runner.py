@@ -252,6 +252,24 @@ def _advance_task(
     return total, [runner.state_of(opt) for opt in runs]
 
 
+def _trial_task(runner: Runner, item: tuple[ShippedGroup, str, list[str], int, str]) -> LevelResult:
+    """One initial path's trial at the first level of a group's optimisation (:meth:`Runner.trial`)."""
+    shipped, kind, kinds, level_index, stage = item
+    opt = runner.setup(runner.group(*shipped))
+    return runner.trial(opt, runner.schedule[level_index], stage, kind, kinds)
+
+
+def _rest_task(
+    runner: Runner, item: tuple[list[ShippedGroup], list[tuple[LevelResult, str]], list[str], int, str]
+) -> tuple[float, list[ShippedState]]:
+    """The rest of the first level of a candidate's optimisations from their best trials (:meth:`Runner.rest`)."""
+    shipped, bests, kinds, level_index, stage = item
+    level = runner.schedule[level_index]
+    runs = [runner.setup(runner.group(*g)) for g in shipped]
+    total = sum(runner.rest(opt, level, stage, res, kind, kinds) for opt, (res, kind) in zip(runs, bests, strict=True))
+    return total, [runner.state_of(opt) for opt in runs]
+
+
 class Runner:
     """Holds a problem, its progress tracker and deadline, and runs the optimisations of one planning run.
 
@@ -383,11 +401,52 @@ class Runner:
         level = self.schedule[level_index]
         if not self._parallel(len(candidates)):
             return [sum(self.advance(opt, level, stage) for opt in runs) for runs in candidates]
+        kinds = self.first_kinds()
+        if len(kinds) > 1 and all(opt.x is None for runs in candidates for opt in runs):
+            return self._first_level_many(candidates, level_index, stage, kinds)
         payloads = [
             ([opt.group.shipped() for opt in runs], [self.state_of(opt) for opt in runs], level_index, stage)
             for runs in candidates
         ]
         out: list[tuple[float, list[ShippedState]]] = self._map(_advance_task, payloads)
+        for runs, (_, states) in zip(candidates, out, strict=True):
+            for opt, state in zip(runs, states, strict=True):
+                self.restore(opt, state)
+        return [total for total, _ in out]
+
+    def _first_level_many(
+        self, candidates: Sequence[list[Optimisation]], level_index: int, stage: str, kinds: list[str]
+    ) -> list[float]:
+        """The first level of every candidate's optimisations in two maps: every initial path's trial of every
+        optimisation, then the rest of the level from each one's best trial (the first best, in the order of
+        ``kinds``, as :meth:`advance` picks it); finer pieces than whole candidates, so the processes stay busy.
+        """
+        trials = [
+            (opt.group.shipped(), kind, kinds, level_index, stage)
+            for runs in candidates
+            for opt in runs
+            for kind in kinds
+        ]
+        results: list[LevelResult] = self._map(_trial_task, trials)
+        bests: list[list[tuple[LevelResult, str]]] = []
+        at = 0
+        for runs in candidates:
+            per_run = []
+            for _ in runs:
+                best: tuple[LevelResult, str] | None = None
+                for kind in kinds:
+                    res = results[at]
+                    at += 1
+                    if best is None or res.value < best[0].value:
+                        best = (res, kind)
+                assert best is not None
+                per_run.append(best)
+            bests.append(per_run)
+        payloads = [
+            ([opt.group.shipped() for opt in runs], per_run, kinds, level_index, stage)
+            for runs, per_run in zip(candidates, bests, strict=True)
+        ]
+        out: list[tuple[float, list[ShippedState]]] = self._map(_rest_task, payloads)
         for runs, (_, states) in zip(candidates, out, strict=True):
             for opt, state in zip(runs, states, strict=True):
                 self.restore(opt, state)
@@ -518,35 +577,18 @@ class Runner:
         """
         message = f"{stage}: time level {level.factor}"
         if opt.x is None or opt.program is None:
-            kinds = list(inits or self.inits)
-            if self._stop():  # out of time: one initial path, the sweep where allowed (cheap, and in bounds)
-                kinds = ["sweep"] if "sweep" in kinds else kinds[:1]
+            kinds = self.first_kinds(inits)
             prog = self._program(opt, level.factor)
-            trial = self.trial_iterations(level, kinds)
-            first = LevelSpec(level.factor, trial, level.tolerance)
             best: tuple[float, LevelResult, str] | None = None
             for kind in kinds:
                 if best is not None and self._stop():  # out of time: the initial paths tried so far
                     self.timed_out = True
                     break
-                if kind == "prefix":
-                    erg = opt.group.objective.term("ergodic")
-                    target = erg.target if isinstance(erg, ErgodicTerm) else self.problem.phi
-                    warm_prog = self._program(opt, level.factor, prefix_objective(self.problem, target))
-                    x_random = self._initial_x(opt, warm_prog, "random")
-                    warm = self._run_level(warm_prog, x_random, first, stage, message + " (prefix warm start)")
-                    x0 = warm.x
-                else:
-                    x0 = self._initial_x(opt, prog, kind)
-                res = self._run_level(prog, x0, first, stage, message + f" ({kind} initial path)")
+                res = self.trial(opt, level, stage, kind, kinds)
                 if best is None or res.value < best[0]:
                     best = (res.value, res, kind)
             assert best is not None
-            opt.result, opt.initial = best[1], best[2]
-            rest = level.iterations - trial
-            if rest > 0:
-                more = LevelSpec(level.factor, rest, level.tolerance)
-                opt.result = self._run_level(prog, best[1].x, more, stage, message + f" ({best[2]} initial path)")
+            return self.rest(opt, level, stage, best[1], best[2], kinds, prog)
         else:
             prev = opt.program
             prog = self._program(opt, level.factor)
@@ -556,7 +598,53 @@ class Runner:
             ]
             x0 = prog.pack(params)
             x0[prog.start_offset :] = opt.x[prev.start_offset :]
-            opt.result = self._run_level(prog, x0, level, stage, message)
+            res = self._run_level(prog, x0, level, stage, message)
+        opt.result, opt.x, opt.program = res, res.x, prog
+        return res.value
+
+    def first_kinds(self, inits: Sequence[str] | None = None) -> list[str]:
+        """The initial paths tried at an optimisation's first level (one, the sweep where allowed, when out
+        of time: cheap, and in bounds).
+        """
+        kinds = list(inits or self.inits)
+        if self._stop():
+            kinds = ["sweep"] if "sweep" in kinds else kinds[:1]
+        return kinds
+
+    def trial(self, opt: Optimisation, level: LevelSpec, stage: str, kind: str, kinds: Sequence[str]) -> LevelResult:
+        """One initial path of an optimisation's first level, optimised for :meth:`trial_iterations`."""
+        message = f"{stage}: time level {level.factor}"
+        prog = self._program(opt, level.factor)
+        first = LevelSpec(level.factor, self.trial_iterations(level, kinds), level.tolerance)
+        if kind == "prefix":
+            erg = opt.group.objective.term("ergodic")
+            target = erg.target if isinstance(erg, ErgodicTerm) else self.problem.phi
+            warm_prog = self._program(opt, level.factor, prefix_objective(self.problem, target))
+            x_random = self._initial_x(opt, warm_prog, "random")
+            warm = self._run_level(warm_prog, x_random, first, stage, message + " (prefix warm start)")
+            x0 = warm.x
+        else:
+            x0 = self._initial_x(opt, prog, kind)
+        return self._run_level(prog, x0, first, stage, message + f" ({kind} initial path)")
+
+    def rest(
+        self,
+        opt: Optimisation,
+        level: LevelSpec,
+        stage: str,
+        best: LevelResult,
+        kind: str,
+        kinds: Sequence[str],
+        prog: Program | None = None,
+    ) -> float:
+        """The rest of an optimisation's first level from its best trial ``best`` (initial path ``kind``)."""
+        message = f"{stage}: time level {level.factor}"
+        prog = prog or self._program(opt, level.factor)
+        opt.result, opt.initial = best, kind
+        left = level.iterations - self.trial_iterations(level, kinds)
+        if left > 0:
+            more = LevelSpec(level.factor, left, level.tolerance)
+            opt.result = self._run_level(prog, best.x, more, stage, message + f" ({kind} initial path)")
         opt.x, opt.program = opt.result.x, prog
         return opt.result.value
 

@@ -1,18 +1,23 @@
-"""Teams of real size: the planner's wall time against robots x samples x site, and its speed-up with processes.
+"""Teams of real size: the planner's cost against robots x samples x site, and its speed-up with processes.
 
-    python benchmarks/bench_scale.py --out bench-results/scale.md [--parts curve,speedup,team24]
+    python benchmarks/bench_scale.py --out bench-results/scale.md [--parts curve,speedup,celery,team24,api]
 
 On the Lahaina-like site of benchmarks/detection_problems.py (detection objective, multi_optimized):
 
 - ``curve``: for a few teams (robots, samples per robot, site scale) the cost of one screening (wall and
-  CPU seconds), of one fine-level iteration, and the screening budget the planner sizes for a 600 s budget;
+  CPU seconds), of one fine-level evaluation, and the screening budget the planner sizes for a 600 s
+  budget with 1 and 2 processes;
 - ``speedup``: one problem planned with 1 process, then with 2 (:class:`planner.parallel.ProcessMap`),
-  side by side in this run: wall times, their ratio (target >= 1.7x) and whether the plans are equal;
-- ``team24``: the 24-robot team (16 UAV + 8 UGV) over 1800 s at dt 2 s with 2 processes under a time
-  budget, detected by the horizon against the 4-robot 600 s plan's (its detected share from the same run).
+  side by side in this run: wall times, their ratio (target >= 1.7x), the CPU seconds on the critical
+  path (load-independent) and whether the plans are equal;
+- ``celery``: the same problem alone, then as a distributed job's task with one Celery worker taking the
+  helper tasks (Redis ``--redis-url``, default db 12);
+- ``team24``: the 24-robot team (16 UAV + 8 UGV) over 1800 s at dt 2 s in this process with 2 processes;
+- ``api``: the 24-robot 1800 s job and the 4-robot 600 s job through an embedded ``ergosar serve`` (2
+  workers, each job over 2 processes), wall time and detected share by the horizon.
 
-Run it under ``flock /work/notes/bench.lock nice -n 0`` on a shared machine; the load before and after is
-in the section's header.
+Each run writes the section ``scale-<parts>`` of docs/benchmarks.md. Run it under
+``flock /work/notes/bench.lock nice -n 0`` on a shared machine; the load before and after is in the section.
 """
 
 from __future__ import annotations

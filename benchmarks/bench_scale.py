@@ -389,6 +389,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--team24-budget", type=float, default=540.0)
     ap.add_argument("--api-budget", type=float, default=560.0, help="time_budget_s of the 24-robot API job")
     ap.add_argument("--redis-url", default=os.environ.get("ERGOSAR_BENCH_REDIS_URL", "redis://127.0.0.1:6379/12"))
+    ap.add_argument("--api-jobs", default="team24,team4", help="part api: which of the two jobs")
     ap.add_argument("--api-smoke", action="store_true", help="part api with two tiny jobs (a check of the set-up)")
     ap.add_argument("--no-doc", action="store_true", help="do not write docs/benchmarks.md")
     args = ap.parse_args(argv)
@@ -473,7 +474,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.api_smoke:
             r = through_api({"team24": (2, 1, 60.0, 40.0), "team4": (1, 1, 40.0, 30.0)})
         else:
-            r = through_api({"team24": (16, 8, 1800.0, args.api_budget), "team4": (2, 2, 600.0, 600.0)})
+            jobs = {"team24": (16, 8, 1800.0, args.api_budget), "team4": (2, 2, 600.0, 600.0)}
+            r = through_api({k: v for k, v in jobs.items() if k in args.api_jobs.split(",")})
         big, small = r.get("team24", {}), r.get("team4", {})
         lines += ["", "**Through the API** (embedded `ergosar serve`, 2 workers, 2 planning processes per job, "
                   "a grey 2 m GeoTIFF over the site with the Lahaina damage labels):", "",

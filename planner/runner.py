@@ -54,6 +54,10 @@ FINISH_GRACE_MIN_S = 1.0
 """Fewest seconds the final penalty raising may run past the deadline."""
 FINISH_GRACE_MAX_S = 5.0
 """Most seconds the final penalty raising may run past the deadline."""
+FINISH_RESERVE = 0.15
+"""Share of ``time_budget_s`` that successive halving leaves before the deadline for the penalty raising
+of its winner (:meth:`Runner.finish`): a large team's paths cut short at a coarse level need it to get
+back inside the domain."""
 
 
 # --------------------------------------------------------------------------------------------------
@@ -214,9 +218,12 @@ class Remote:
     pid: int = 0
 
 
-def _remote(runner: Runner, item: tuple[Any, Any]) -> Remote:
-    """Run ``fn(runner, payload)`` in a worker process, counting its work units and flags."""
-    fn, payload = item
+def _remote(runner: Runner, item: tuple[Any, Any, float | None]) -> Remote:
+    """Run ``fn(runner, payload)`` in a worker process under the map's deadline (wall-clock seconds since the
+    epoch), counting its work units and flags.
+    """
+    fn, payload, wall = item
+    runner.deadline = None if wall is None else time.perf_counter() + (wall - time.time())
     tracker = runner.tracker
     done, iterations, screened = tracker.done, tracker.iterations, runner.screened
     runner.timed_out = runner.nonfinite = False
@@ -359,7 +366,9 @@ class Runner:
                 self.nonfinite |= r.nonfinite
             tracker.report(stage, f"{stage}: {n} optimisations in {self.processes} processes")
 
-        results: list[Remote] = self.executor.map(_remote, self._shipment, [(fn, p) for p in payloads], poll)
+        wall = None if self.deadline is None else time.time() + (self.deadline - time.perf_counter())
+        items = [(fn, p, wall) for p in payloads]
+        results: list[Remote] = self.executor.map(_remote, self._shipment, items, poll)
         per_process: dict[int, float] = {}
         for r in results:
             per_process[r.pid] = per_process.get(r.pid, 0.0) + r.cpu_s
@@ -695,22 +704,29 @@ class Runner:
         protected_runs = [self.setup(group) for group in protected] if protected else []
         alive = list(range(len(runs)))
         score = dict.fromkeys(alive, math.inf)
-        for index in range(len(self.schedule)):
-            if self._stop():  # out of time: the best candidate so far goes on alone
-                self.timed_out = True
-                alive = alive[:1]
-                if index == 0:
-                    protected_runs = []
-            batch = [runs[cand] for cand in alive] + ([protected_runs] if protected_runs else [])
-            values = self.advance_many(batch, index, stage)
-            for cand, value in zip(alive, values, strict=False):
-                score[cand] = value
-            alive.sort(key=lambda cand: score[cand])
-            if index < len(self.schedule) - 1:
-                alive = alive[: max(1, math.ceil(len(alive) / 2))]
+        run_deadline = self.deadline
+        budget = self.options.time_budget_s
+        if run_deadline is not None and budget is not None:  # time left for the winner's penalty raising
+            self.deadline = run_deadline - FINISH_RESERVE * budget
+        try:
+            for index in range(len(self.schedule)):
+                if self._stop():  # out of time: the best candidate so far goes on alone
+                    self.timed_out = True
+                    alive = alive[:1]
+                    if index == 0:
+                        protected_runs = []
+                batch = [runs[cand] for cand in alive] + ([protected_runs] if protected_runs else [])
+                values = self.advance_many(batch, index, stage)
+                for cand, value in zip(alive, values, strict=False):
+                    score[cand] = value
+                alive.sort(key=lambda cand: score[cand])
+                if index < len(self.schedule) - 1:
+                    alive = alive[: max(1, math.ceil(len(alive) / 2))]
+        finally:
+            self.deadline = run_deadline
         winner = [self.finish(opt.solution()) for opt in runs[alive[0]]]
         self.hit_limit |= any(sol.result.status == "max_iterations" for sol in winner)
-        if protected_runs:
+        if protected_runs and not self._stop():  # out of time, it could not be finished: the winner stays
             kept = [self.finish(opt.solution()) for opt in protected_runs]
             if self.team_score(kept) < self.team_score(winner):
                 self.hit_limit = any(sol.result.status == "max_iterations" for sol in kept)

@@ -506,6 +506,8 @@ def main(argv: list[str] | None = None) -> int:
 
         # one section per set of parts run together (each measured under its own load)
         name = "scale-" + "-".join(p for p in ("curve", "speedup", "celery", "team24", "api") if p in parts)
+        if "api" in parts and args.api_jobs != "team24,team4":
+            name += "-" + args.api_jobs.replace(",", "-")
         write_section(name, text, command=f"flock /work/notes/bench.lock nice -n 0 {' '.join(sys.argv)}")
     print(text)
     return 0

@@ -9,8 +9,10 @@ targets counted at the horizon, divided by the horizon, is
 
     J = (1 / M) sum_{t=0}^{M-1} sum_c p_c exp(-Lambda_c(t)),
 
-``M`` the number of steps. ``J`` is smooth in the positions, and its gradient follows the cell events
-back to the samples.
+``M`` the number of steps. The model's value blends in the share still undetected at the horizon,
+``S(M) = sum_c p_c exp(-Lambda_c(M))``: ``(1 - beta) J + beta S(M)``, ``beta`` the model's
+``horizon_weight`` (:data:`HORIZON_WEIGHT`); ``J`` alone trades mass found by the horizon for earlier finds.
+Both are smooth in the positions, and the gradient follows the cell events back to the samples.
 
 Each type's kernel is matched to what :func:`planner.evaluate_plan` counts as a detection
 (:class:`SensorKernel.matched`): a straight pass at full speed through the disc of radius ``R`` (``2 sigma``
@@ -43,6 +45,8 @@ IntArray = NDArray[np.int64]
 
 HAZARD_CAP = 2.77
 """Largest hazard one full-speed pass puts on the cell it crosses (detection probability 0.94)."""
+HORIZON_WEIGHT = 0.5
+"""Weight of the share undetected at the horizon in the model's value (the rest on ``J``, the expected time)."""
 WINDOW = 3.2
 """Kernel support in units of its ``s``."""
 _EDGE = math.exp(-0.5 * WINDOW * WINDOW)
@@ -130,7 +134,7 @@ def _rebin(n_out: int, n_in: int) -> Array:
 
 
 class DetectionModel:
-    """The model's grid, masses and kernels, and ``J`` with its gradient.
+    """The model's grid, masses and kernels, and its value (``J`` blended with ``S(M)``) with its gradient.
 
     Parameters
     ----------
@@ -144,6 +148,8 @@ class DetectionModel:
         Cap on the number of model cells.
     keep_mass : float
         Share of the mass kept (the lightest cells holding the rest are dropped).
+    horizon_weight : float
+        ``beta``: weight of the share undetected at the horizon in the value (module docstring), 0..1.
     """
 
     def __init__(
@@ -155,7 +161,9 @@ class DetectionModel:
         *,
         max_cells: int = 250_000,
         keep_mass: float = 0.999,
+        horizon_weight: float = HORIZON_WEIGHT,
     ) -> None:
+        self.horizon_weight = float(horizon_weight)
         self.width = float(width)
         self.height = float(height)
         self.kernels = list(kernels)
@@ -256,7 +264,8 @@ class DetectionModel:
         Returns
         -------
         value : float
-            ``J`` in ``[0, 1]``: the model's expected time to first detection over the horizon.
+            ``(1 - beta) J + beta S(M)`` in ``[0, 1]``: the model's expected time to first detection over the
+            horizon blended with the share undetected at the horizon (module docstring).
         grads : list of (n, S, 2) arrays
             ``dJ / d positions``, one per entry of ``samples``.
         """
@@ -298,8 +307,15 @@ class DetectionModel:
         value = (float(first_mass @ t[group_start]) + float(w.sum()) + (1.0 - float(first_mass.sum())) * m) / m
         # dJ/dh_e = -(1/M) sum_{e' >= e in the cell} w_e'
         cw = np.cumsum(w)
+        beta = self.horizon_weight
+        d_sorted = (cw - w - cw[group_end][group_id]) / m
+        if beta > 0.0:
+            # the share undetected at the horizon: sum_c p_c exp(-Lambda_c(M)); d / dh_e = -p_c exp(-Lambda_c(M))
+            end_survival = pc[group_start] * np.exp(-lam[group_end])
+            value = (1.0 - beta) * value + beta * (float(end_survival.sum()) + 1.0 - float(first_mass.sum()))
+            d_sorted = (1.0 - beta) * d_sorted - beta * end_survival[group_id]
         dh = np.empty_like(h)
-        dh[order] = (cw - w - cw[group_end][group_id]) / m
+        dh[order] = d_sorted
         out = []
         o = 0
         for n, s_len, kept, sel, gx, gy in blocks:
@@ -313,7 +329,7 @@ class DetectionModel:
         return value, out
 
     def value(self, paths: Sequence[tuple[int, Array]]) -> float:
-        """``J`` of fine-level paths: ``(type index, (T, 2) positions)`` per robot, all of one horizon."""
+        """The model's value of fine-level paths: ``(type index, (T, 2) positions)`` per robot, one horizon."""
         by_type: dict[int, list[Array]] = {}
         for ti, xy in paths:
             by_type.setdefault(ti, []).append(np.asarray(xy, dtype=np.float64))

@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner.errors import InvalidProblemError
-from planner.lawnmower import sweep_paths
+from planner.lawnmower import lane_paths, sweep_paths
 from planner.problem import Problem
 from planner.repair import Router, repair_plan
 from planner.starts import RobotStart
@@ -102,7 +102,13 @@ def tour_paths(problem: Problem, robots: Sequence[int], starts: Array, *, n_peak
                 ab = b - a
                 tt = np.clip(((X - a[0]) * ab[0] + (Y - a[1]) * ab[1]) / max(float(ab @ ab), 1e-300), 0.0, 1.0)
                 d2 = (X - a[0] - tt * ab[0]) ** 2 + (Y - a[1] - tt * ab[1]) ** 2
-                remaining = np.where(d2 <= t.radius * t.radius, remaining * (1.0 - t.detection_prob), remaining)
+                if problem.objective == "detection":
+                    # a pass detects a target at offset d with 1 - (1 - p)^(chord / step), as the evaluator counts
+                    chord = 2.0 * np.sqrt(np.maximum(t.radius * t.radius - d2, 0.0))
+                    miss = np.exp((chord / t.step) * math.log1p(-min(t.detection_prob, 1.0 - 1e-12)))
+                    remaining = np.where(d2 <= t.radius * t.radius, remaining * miss, remaining)
+                else:
+                    remaining = np.where(d2 <= t.radius * t.radius, remaining * (1.0 - t.detection_prob), remaining)
                 active = True
     out = []
     for i, r in enumerate(robots):
@@ -121,6 +127,134 @@ def tour_paths(problem: Problem, robots: Sequence[int], starts: Array, *, n_peak
             poly = np.clip(poly, [margin, margin], [w - margin, h - margin])
             poly[0] = starts[i]
         out.append(t.motion.follow(poly, n))
+    return out
+
+
+def coverage_paths(
+    problem: Problem, robots: Sequence[int], starts: Array, *, n_peaks: int = 40, n_headings: int = 16
+) -> list[Array]:
+    """Greedy legs that see new ground: one ``(T, 2)`` path per robot at full speed from ``starts``.
+
+    What the capacity bound (:mod:`planner.bound`) asks of a plan: every sample on ground no sample has
+    seen, the densest ground first. The robots take turns (widest sweep first, as :func:`tour_paths`), each
+    choosing its next straight leg among the legs to the peaks of the unseen mass (the map blurred at its
+    sensor's radius, the peaks well above the ground around them) and straight legs of four detection
+    diameters in ``n_headings`` directions, by the unseen mass the leg's swath would see per unit
+    length; the mass a leg sees is then discounted by what one pass detects at each offset
+    (``(1 - p)^(chord / step)`` missed, as :func:`planner.evaluate_plan` counts), so later legs of any robot
+    avoid it. Legs keep the sensor's radius (and the motion model's turn margin) in from the domain's edges,
+    where a swath would see outside. Each robot follows its legs with its motion model's follower.
+    """
+    from scipy import fft
+    from scipy.ndimage import maximum_filter, uniform_filter
+
+    starts = np.asarray(starts, dtype=np.float64).reshape(-1, 2)
+    w, h = problem.basis.width, problem.basis.height
+    g = np.asarray(problem.grid, dtype=np.float64)
+    ny, nx = g.shape
+    cw, ch = w / nx, h / ny
+    xs = (np.arange(nx) + 0.5) * cw
+    ys = (np.arange(ny) + 0.5) * ch
+    remaining = g / g.sum()
+    n = problem.horizon_steps
+    types = {r: problem.types[problem.robot_type[r]] for r in robots}
+    order = sorted(range(len(robots)), key=lambda i: (-types[robots[i]].step * types[robots[i]].radius, i))
+    route: dict[int, list[Array]] = {i: [starts[i]] for i in range(len(robots))}
+    budget = {i: (n - 1) * types[robots[i]].step for i in range(len(robots))}
+    # per type, the FFT of its disc (the cells within its radius), for the unseen mass each cell's disc holds
+    disc: dict[int, tuple[Array, tuple[int, int], int, int]] = {}
+    for ti in {problem.robot_type[r] for r in robots}:
+        t = problem.types[ti]
+        ry, rx = max(1, int(round(t.radius / ch))), max(1, int(round(t.radius / cw)))
+        jj, ii = np.mgrid[-ry : ry + 1, -rx : rx + 1]
+        kernel = (((ii * cw) ** 2 + (jj * ch) ** 2) <= t.radius * t.radius).astype(np.float64)
+        shape = (fft.next_fast_len(ny + 2 * ry, real=True), fft.next_fast_len(nx + 2 * rx, real=True))
+        disc[ti] = (fft.rfft2(kernel, shape), shape, ry, rx)
+
+    def disc_mass(ti: int) -> Array:
+        k_hat, shape, ry, rx = disc[ti]
+        full = fft.irfft2(fft.rfft2(remaining, shape) * k_hat, shape)
+        out: Array = full[ry : ry + ny, rx : rx + nx]
+        return out
+
+    angles = np.arange(n_headings) * (2.0 * math.pi / n_headings)
+    heads = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    live = set(range(len(robots)))
+    while live:
+        for i in order:
+            if i not in live:
+                continue
+            r = robots[i]
+            ti = problem.robot_type[r]
+            t = types[r]
+            if budget[i] < 0.5 * t.step:
+                live.discard(i)
+                continue
+            inset = max(t.radius, min(t.motion.turn_margin, 0.25 * min(w, h)))
+            lo = np.array([min(inset, 0.5 * w), min(inset, 0.5 * h)])
+            hi = np.array([w, h]) - lo
+            seen = disc_mass(ti)  # unseen mass within the radius of each cell
+            here = route[i][-1]
+            cands = []
+            # peaks of the unseen mass well above the ground around them
+            size = (max(3, int(4 * t.radius / ch) | 1), max(3, int(4 * t.radius / cw) | 1))
+            local = uniform_filter(seen, size=(3 * size[0], 3 * size[1]), mode="constant")
+            pk = (seen == maximum_filter(seen, size=size)) & (seen > 1.5 * local) & (seen > 0)
+            jj, ii = np.nonzero(pk)
+            if jj.size:
+                top = np.argsort(-seen[jj, ii])[:n_peaks]
+                pts = np.stack([xs[ii[top]], ys[jj[top]]], axis=1)
+                d = np.linalg.norm(pts - here, axis=1)
+                cands.extend(pts[(d <= budget[i]) & (d > 0.5 * t.radius)])
+            reach = min(budget[i], 8.0 * t.radius)
+            for u in heads:
+                end = np.clip(here + reach * u, lo, hi)
+                if float(np.linalg.norm(end - here)) > 0.5 * t.radius:
+                    cands.append(end)
+            if not cands:
+                live.discard(i)
+                continue
+            ends = np.array(cands)
+            lengths = np.linalg.norm(ends - here, axis=1)
+            k = max(2, int(math.ceil(float(lengths.max()) / (0.5 * t.radius))))
+            f = (np.arange(k) + 0.5) / k
+            pts = here[None, None, :] + f[None, :, None] * (ends - here)[:, None, :]
+            pi = np.clip((pts[..., 0] / cw).astype(np.int64), 0, nx - 1)
+            pj = np.clip((pts[..., 1] / ch).astype(np.int64), 0, ny - 1)
+            # the leg's swath sees about seen / (pi R^2) x W per unit length; sampled at k points along it
+            gain = seen[pj, pi].mean(axis=1) * lengths
+            score = gain / np.maximum(lengths, 1e-9)
+            # a short leg only when nothing longer pays as well: prefer the leg seeing most per unit length
+            best = int(np.argmax(score))
+            if score[best] <= 0:
+                live.discard(i)
+                continue
+            end = ends[best]
+            length = float(lengths[best])
+            route[i].append(end)
+            budget[i] -= length
+            # discount what the pass sees (cells within the radius of the leg)
+            a, b = here, end
+            x0, x1 = min(a[0], b[0]) - t.radius, max(a[0], b[0]) + t.radius
+            y0, y1 = min(a[1], b[1]) - t.radius, max(a[1], b[1]) + t.radius
+            i0, i1 = max(0, int(x0 / cw)), min(nx, int(x1 / cw) + 1)
+            j0, j1 = max(0, int(y0 / ch)), min(ny, int(y1 / ch) + 1)
+            X, Y = np.meshgrid(xs[i0:i1], ys[j0:j1])
+            ab = b - a
+            tt = np.clip(((X - a[0]) * ab[0] + (Y - a[1]) * ab[1]) / max(float(ab @ ab), 1e-300), 0.0, 1.0)
+            d2 = (X - a[0] - tt * ab[0]) ** 2 + (Y - a[1] - tt * ab[1]) ** 2
+            chord = 2.0 * np.sqrt(np.maximum(t.radius * t.radius - d2, 0.0))
+            miss = np.exp((chord / t.step) * math.log1p(-min(t.detection_prob, 1.0 - 1e-12)))
+            remaining[j0:j1, i0:i1] *= miss
+    out = []
+    for i, r in enumerate(robots):
+        poly = np.array(route[i])
+        keep = np.r_[True, np.any(np.abs(np.diff(poly, axis=0)) > 0, axis=1)]
+        poly = poly[keep]
+        if len(poly) < 2:
+            out.append(np.repeat(starts[i][None, :], n, axis=0))
+            continue
+        out.append(types[r].motion.follow(poly, n))
     return out
 
 
@@ -152,7 +286,30 @@ def warm_paths(problem: Problem, robots: Sequence[int], starts: Array) -> list[A
     return out
 
 
-PATH_KINDS: dict[str, PathFn] = {"sweep": sweep_paths, "tour": tour_paths, "warm": warm_paths}
+def tour_or_coverage(problem: Problem, robots: Sequence[int], starts: Array) -> list[Array]:
+    """The ``tour`` initial path: for the detection objective the greedy tours (:func:`tour_paths`), the
+    greedy legs on new ground (:func:`coverage_paths`) or the lane cover (:func:`planner.lawnmower.lane_paths`),
+    whichever the detection model ranks best; for the ergodic objective the tours.
+    """
+    if problem.objective != "detection":
+        return tour_paths(problem, robots, starts)
+    return _best_by_model(problem, robots, starts, (tour_paths, coverage_paths, lane_paths))
+
+
+def _best_by_model(problem: Problem, robots: Sequence[int], starts: Array, fns: Sequence[PathFn]) -> list[Array]:
+    """The paths of ``fns`` the detection model ranks best (lowest ``J``)."""
+    model = problem.detection_model()
+    best: tuple[float, list[Array]] | None = None
+    for fn in fns:
+        paths = fn(problem, robots, starts)
+        j = model.value([(problem.robot_type[r], p) for r, p in zip(robots, paths, strict=True)])
+        if best is None or j < best[0]:
+            best = (j, paths)
+    assert best is not None
+    return best[1]
+
+
+PATH_KINDS: dict[str, PathFn] = {"sweep": sweep_paths, "tour": tour_or_coverage, "warm": warm_paths}
 """The initial paths given as paths (the others are controls: ``random``, and ``prefix`` built on it)."""
 
 

@@ -261,3 +261,106 @@ def _nearest_starts(problem: Problem, mass: float, orientation: str) -> tuple[Ar
         starts[i] = best.nearest(entry)
         refs.append({"kind": best.kind, "index": best.index})
     return starts, refs
+
+
+# --------------------------------------------------------------------------------------------------
+# the lane cover: lanes of the whole team that never overlap, entered where each robot starts
+# --------------------------------------------------------------------------------------------------
+
+
+def lane_spacing(radius: float, sweep_width: float) -> float:
+    """Spacing of a robot's lanes in the lane cover: the sweep width, or 97% of the disc's diameter when
+    wider (adjacent passes then barely overlap: a pass detects at most ``W`` per unit length whatever the
+    spacing, so spacing them up to ``2 R`` apart loses nothing and saves the overlap; domain units).
+    """
+    return max(float(sweep_width), 0.97 * 2.0 * float(radius))
+
+
+def _band_route(start: Array, lanes: list[tuple[float, float, float]], along_x: bool, budget: float) -> Array:
+    """A boustrophedon over a band's lanes ``(a, b_lo, b_hi)`` from ``start``, entered on the lane nearest
+    the start at the start's own position along it (no transit flown over the lane), the longer side of
+    that lane first, then lane after lane towards the side of the band with more lanes.
+    """
+    sa, sb = (start[1], start[0]) if along_x else (start[0], start[1])
+    k0 = int(np.argmin([abs(a - sa) for a, _, _ in lanes]))
+    a, lo, hi = lanes[k0]
+    b_in = float(np.clip(sb, lo, hi))
+    to_hi = hi - b_in >= b_in - lo
+    pts = [(b_in, a), (hi if to_hi else lo, a)]
+    step = 1 if (len(lanes) - 1 - k0) >= k0 else -1
+    order = list(range(k0 + step, len(lanes) if step > 0 else -1, step)) + list(
+        range(k0 - step, -1 if step > 0 else len(lanes), -step)
+    )
+    at_hi = to_hi
+    length = abs(pts[1][0] - pts[0][0])
+    for k in order:
+        if length >= budget:
+            break
+        a, lo, hi = lanes[k]
+        first, last = (hi, lo) if at_hi else (lo, hi)
+        pts.append((first, a))
+        pts.append((last, a))
+        length += abs(hi - lo)
+        at_hi = not at_hi
+    out = np.array([(b, a) if along_x else (a, b) for b, a in pts], dtype=np.float64)
+    return out
+
+
+def lane_paths(problem: Problem, robots: Sequence[int], starts: Array, *, orientation: str = "auto") -> list[Array]:
+    """The lane cover: ``(T, 2)`` paths of the given robots (team indices) from ``starts`` ``(n, 2)``.
+
+    The domain is cut across the lanes into one band per robot (widths proportional to each robot's sweep
+    rate, robots taking the bands in the order of their starts across them, as the lawnmower's strips);
+    each band holds lanes :func:`lane_spacing` apart, half a spacing (at least the motion model's turn
+    margin) in from the domain's edges and the band's, along the whole domain. A robot enters the lane
+    nearest its start where it starts and flies the longer side of it first, then lane after lane
+    (:func:`_band_route`), so no two samples of the team see the same ground except at the turns. The
+    orientation (lanes along x or along y) is the one the detection model ranks better.
+    """
+    from planner.patterns.base import sweep_width_m
+
+    starts = np.asarray(starts, dtype=np.float64).reshape(-1, 2)
+    w, h = problem.basis.width, problem.basis.height
+    types = [problem.types[problem.robot_type[r]] for r in robots]
+    spacing = [
+        lane_spacing(t.radius, sweep_width_m(problem, problem.robot_type[r]))
+        for r, t in zip(robots, types, strict=True)
+    ]
+    rate = np.array([t.step * s for t, s in zip(types, spacing, strict=True)])
+    options = ["x", "y"] if orientation == "auto" else [orientation]
+    best: tuple[float, list[Array]] | None = None
+    for o in options:
+        along_x = o == "x"
+        la, lb = (h, w) if along_x else (w, h)
+        order = sorted(range(len(robots)), key=lambda i: (float(starts[i][1] if along_x else starts[i][0]), i))
+        edges = la * np.r_[0.0, np.cumsum(rate[order]) / rate.sum()]
+        paths: list[Array] = [np.zeros((0, 2))] * len(robots)
+        for slot, i in enumerate(order):
+            t = types[i]
+            s = spacing[i]
+            m = min(t.motion.turn_margin, 0.25 * min(la, lb))
+            lo = max(float(edges[slot]), m)
+            hi = min(float(edges[slot + 1]), la - m)
+            if hi < lo:
+                lo = hi = 0.5 * (lo + hi)
+            n_lanes = max(1, int((hi - lo) / s + 1e-9))
+            a0 = 0.5 * (lo + hi) - 0.5 * (n_lanes - 1) * s
+            b_lo, b_hi = max(0.5 * s, m), min(lb - 0.5 * s, lb - m)
+            if b_hi < b_lo:
+                b_lo = b_hi = 0.5 * lb
+            lanes = [(a0 + k * s, b_lo, b_hi) for k in range(n_lanes)]
+            n = problem.horizon_steps
+            route = _band_route(starts[i], lanes, along_x, 2.0 * (n + 4) * t.step)
+            poly = np.concatenate([starts[i][None, :], route])
+            if float(np.sum(np.linalg.norm(np.diff(poly, axis=0), axis=1))) < 2.0 * (n + 4) * t.step:
+                poly = np.concatenate([poly, poly[::-1][1:]])
+            keep = np.r_[True, np.any(np.abs(np.diff(poly, axis=0)) > 0, axis=1)]
+            poly = poly[keep]
+            paths[i] = np.repeat(starts[i][None, :], n, axis=0) if len(poly) < 2 else t.motion.follow(poly, n)
+        if len(options) == 1:
+            return paths
+        j = problem.detection_model().value([(problem.robot_type[r], p) for r, p in zip(robots, paths, strict=True)])
+        if best is None or j < best[0]:
+            best = (j, paths)
+    assert best is not None
+    return best[1]

@@ -175,7 +175,7 @@ def test_detection_model_matches_a_brute_force_count_and_its_gradient_is_exact(f
     rng = np.random.default_rng(7)
     grid = rng.random((30, 40)) ** 3
     kernels = [SensorKernel.matched(0.06, 1.0, 0.01), SensorKernel.matched(0.12, 0.6, 0.02)]
-    model = DetectionModel(grid, 1.0, 0.8, kernels)
+    model = DetectionModel(grid, 1.0, 0.8, kernels, horizon_weight=0.0)
     s = 31
     a = np.moveaxis(_walk(2, s, 0.01 * factor, (0.4, 0.4), 8), 0, -1)
     b = np.moveaxis(_walk(1, s, 0.02 * factor, (0.6, 0.3), 9), 0, -1)

@@ -224,7 +224,7 @@ def coverage_paths(
             # the leg's swath sees about seen / (pi R^2) x W per unit length; sampled at k points along it
             gain = seen[pj, pi].mean(axis=1) * lengths
             score = gain / np.maximum(lengths, 1e-9)
-            # a short leg only when nothing longer pays as well: prefer the leg seeing most per unit length
+            # the leg that sees the most unseen mass per unit length
             best = int(np.argmax(score))
             if score[best] <= 0:
                 live.discard(i)

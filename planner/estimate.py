@@ -9,14 +9,16 @@ x ``m`` samples costs, in *model microseconds* (:func:`evaluation_cost`),
 
 ``basis`` the basis's own cost model (:func:`planner.basis.choose_method`: direct sums or the NUFFT, whichever
 the run uses), the detection pairs the (sample, cell) pairs the detection model visits (each type's robots
-x its strided samples x its stencil's cells). Levels that are not the last of the schedule run to their
-iteration cap (measured: coarse levels almost never meet the tolerance); the last level's remaining
-iterations are expected to stop on the tolerance after :data:`FINAL_LEVEL_SHARE` of its cap.
+x its strided samples x its stencil's cells). Each level is expected to use a measured share of its
+iteration cap before the tolerance stops it (:data:`LEVEL_SHARE`), and the work outside the levels is a
+measured share of theirs (:data:`OUTSIDE_SHARE`). A start search that may end before its budget (coordinate
+descent) is priced by the assignments it is expected to screen (:mod:`planner.methods`).
 
 Model microseconds become seconds through :func:`machine_speed`: a short timed kernel (evaluations of a small
-fixed detection problem, both terms, about 50 ms) run once per process and cached, divided by the model's
-cost of that kernel. So the estimate follows the machine it runs on, loaded or quiet, without a constant of
-any one machine.
+fixed detection problem, both terms, about 0.1 s, the median of five rounds) divided by the model's cost of
+that kernel, kept for a minute and then measured again. So the estimate follows the machine it runs on,
+loaded or quiet, without a constant of any one machine. While a run goes, the seconds left follow its own
+pace (:func:`planner.progress.remaining_seconds`).
 """
 
 from __future__ import annotations
@@ -25,7 +27,6 @@ import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from functools import lru_cache
 from typing import TYPE_CHECKING
 
 from planner.basis import choose_method
@@ -50,13 +51,37 @@ C_PAIR = 0.2
 """Cost per (sample, cell) pair the detection model visits (model microseconds)."""
 EVALS_PER_ITERATION = 1.07
 """Objective evaluations per L-BFGS-B iteration (line searches), measured on the benchmark problems."""
-FINAL_LEVEL_SHARE = 0.5
-"""Share of the finest level's iteration cap its optimisations are expected to use before the tolerance
-stops them (measured on the benchmark problems: from a few percent to about two thirds)."""
-KERNEL_SECONDS = 0.05
+LEVEL_SHARE: dict[tuple[str, str], float] = {
+    ("ergodic", "rest"): 0.9,
+    ("ergodic", "middle"): 0.6,
+    ("ergodic", "final"): 0.25,
+    ("spectral", "rest"): 0.4,
+    ("spectral", "middle"): 0.15,
+    ("spectral", "final"): 0.1,
+    ("detection", "rest"): 0.9,
+    ("detection", "middle"): 0.1,
+    ("detection", "final"): 0.1,
+}
+"""Share of a level's iteration cap an optimisation is expected to use before ``tolerance`` stops it, by
+planner (``ergodic`` joint, ``spectral`` ergodic by bands, ``detection``) and by the level's place: the
+first level's ``rest`` after its initial-path trials (the trials and the screening level run to their cap),
+the ``middle`` levels and the ``final`` one. Measured on the benchmark problems (levels timed one by one):
+the trials and screening 0.9-1.0; the first level's rest 0.66-1.0 joint, 0.16-0.4 spectral; the middle
+levels 0.05-1.0 joint (one problem converges, the next runs to the cap), 0.07 spectral, 0.02 detection;
+the final level 0.02-1.0 joint, 0.05 spectral, 0.01 detection. With ``tolerance`` 0 every level runs to
+its cap (share 1)."""
+OUTSIDE_SHARE = 0.12
+"""Time spent outside the levels' optimisations (initial paths, the penalty raising, the repair, checks and
+scores) as a share of the levels' (measured 0.05-0.2 on the benchmark problems)."""
+KERNEL_SECONDS = 0.1
 """How long the speed kernel times evaluations (seconds)."""
 KERNEL_ROUNDS = 5
 """Rounds the kernel's time is split into (their median is kept)."""
+SPEED_TTL_S = 60.0
+"""Seconds a measured speed is kept before the kernel runs again (the load of a shared machine drifts)."""
+PARALLEL_STAGES = ("screening", "refining")
+"""Stages whose optimisations are independent and may run in parallel processes
+(:func:`estimate_work`'s ``parallelism`` divides their time)."""
 
 
 @dataclass(frozen=True)
@@ -111,7 +136,13 @@ def evaluation_cost(problem: Problem, factor: int, robots: Sequence[int]) -> flo
 
 
 class _PricedRunner(Runner):
-    """A runner whose work units are model microseconds: each level's expected iterations times their price."""
+    """A runner whose work units are model microseconds: each level's expected iterations times their price.
+
+    ``expected`` tells the methods' declarations (:mod:`planner.methods`) to count a start search by the
+    assignments it is expected to screen, not by its budget.
+    """
+
+    expected = True
 
     def __init__(self, problem: Problem, tracker: Tracker) -> None:
         super().__init__(problem, tracker)
@@ -119,18 +150,29 @@ class _PricedRunner(Runner):
         # one optimisation holds the whole team, or (spectral planning, ergodic only) one type's robots: priced
         # as one type of the team's mean count
         self.robots = [sum(counts) / self.n_groups] if self.spectral else [float(c) for c in counts]
-        self.finest = self.schedule[-1].factor if self.schedule else 1
-        self.schedule_ids = {id(level) for level in self.schedule}
+        self.first_ids = {id(level) for level in (self.schedule[:1] + self.screen_schedule)}
+        self.final_id = id(self.schedule[-1]) if self.schedule else None
+        self.kind = "spectral" if self.spectral else ("detection" if problem.objective == "detection" else "ergodic")
+
+    def share(self, place: str) -> float:
+        """Expected share of an iteration cap used at a level's ``place`` (:data:`LEVEL_SHARE`)."""
+        if self.options.tolerance <= 0:
+            return 1.0
+        return LEVEL_SHARE[(self.kind, place)]
 
     def level_units(self, level: LevelSpec, inits: Sequence[str]) -> int:
-        trial = self.trial_iterations(level, inits)
-        tried = trial * (len(inits) + (1 if "prefix" in inits else 0))
-        rest = float(level.iterations - trial)
-        if id(level) in self.schedule_ids and level.factor == self.finest:
-            rest *= FINAL_LEVEL_SHARE
+        final = id(level) == self.final_id
+        if id(level) in self.first_ids:
+            trial = self.trial_iterations(level, inits)
+            tried = float(trial * (len(inits) + (1 if "prefix" in inits else 0)))
+            rest = (level.iterations - trial) * self.share("final" if final else "rest")
+        else:
+            tried = 0.0
+            rest = level.iterations * self.share("final" if final else "middle")
         iterations = (tried + rest) * EVALS_PER_ITERATION + 1 + len(inits)
         robots = [round(r) for r in self.robots]
-        return max(1, round(iterations * evaluation_cost(self.problem, level.factor, robots)))
+        cost = iterations * evaluation_cost(self.problem, level.factor, robots) * (1.0 + OUTSIDE_SHARE)
+        return max(1, round(cost))
 
 
 WorkOf = Callable[[Runner], Mapping[str, float]]
@@ -167,15 +209,12 @@ _KERNEL_SPEC = {
 }
 
 
-@lru_cache(maxsize=1)
-def machine_speed() -> float:
-    """Seconds per model microsecond on this machine now: a short timed kernel, run once per process.
+_SPEED: list[tuple[float, float]] = []
+"""The last measured speed and when (``time.monotonic``), at most one entry."""
 
-    The kernel evaluates the objective of a small fixed detection problem (4 robots x 400 samples, K = 10:
-    rollout, ergodic and detection terms and their gradients) for about :data:`KERNEL_SECONDS`, keeps the
-    median of :data:`KERNEL_ROUNDS` rounds and divides by the model's cost of one evaluation
-    (:func:`evaluation_cost`).
-    """
+
+def _measure_speed() -> float:
+    """Seconds per model microsecond now: the kernel's median round (see :func:`machine_speed`)."""
     from planner.progress import Tracker
 
     spec = ProblemSpec.model_validate(_KERNEL_SPEC)
@@ -194,19 +233,44 @@ def machine_speed() -> float:
             if elapsed >= KERNEL_SECONDS / KERNEL_ROUNDS:
                 break
         rounds.append(elapsed / n)
-    typical = sorted(rounds)[len(rounds) // 2]  # the median: a machine shared by others is rarely at its best
+    typical = sorted(rounds)[len(rounds) // 2]  # the median: robust to a round interrupted by another process
     return typical / evaluation_cost(problem, 1, [t.count for t in problem.types])
 
 
-def estimate_work(problem: Problem, work: WorkOf, *, setup_s: float = 0.0) -> Estimate:
+def machine_speed(max_age_s: float = SPEED_TTL_S) -> float:
+    """Seconds per model microsecond on this machine now.
+
+    A short timed kernel evaluates the objective of a small fixed detection problem (4 robots x 400
+    samples, K = 10: rollout, ergodic and detection terms and their gradients) for about
+    :data:`KERNEL_SECONDS` in :data:`KERNEL_ROUNDS` rounds, keeps the median round and divides it by the
+    model's cost of one evaluation (:func:`evaluation_cost`). The result is kept for ``max_age_s`` seconds
+    (:data:`SPEED_TTL_S`), then measured again: the estimate follows the machine's load as it drifts.
+    """
+    now = time.monotonic()
+    if _SPEED and now - _SPEED[0][1] <= max_age_s:
+        return _SPEED[0][0]
+    speed = _measure_speed()
+    _SPEED[:] = [(speed, time.monotonic())]
+    return speed
+
+
+def estimate_work(problem: Problem, work: WorkOf, *, setup_s: float = 0.0, parallelism: int = 1) -> Estimate:
     """Predict the wall time of a run declaring ``work`` on ``problem`` on this machine.
 
-    ``setup_s`` the time already spent building the problem (seconds), added as stage ``setup``. The repair
-    and the penalty raising at the end are left out (small next to the optimisations on every benchmark
-    problem). By method name: :func:`planner.methods.estimate`.
+    ``setup_s`` the time already spent building the problem (seconds), added as stage ``setup`` with the
+    speed kernel's time when it ran for this estimate. ``parallelism`` the number of processes the run's
+    independent optimisations are spread over: the time of the stages in :data:`PARALLEL_STAGES` is divided
+    by it (the one place the estimate accounts for parallel screening and refinement; 1: one process). By
+    method name: :func:`planner.methods.estimate`.
     """
+    t0 = time.perf_counter()
     speed = machine_speed()
-    stages = {stage: cost * speed for stage, cost in work_cost(problem, work).items()}
+    setup_s += time.perf_counter() - t0
+    share = 1.0 / max(1, parallelism)
+    stages = {
+        stage: cost * speed * (share if stage in PARALLEL_STAGES else 1.0)
+        for stage, cost in work_cost(problem, work).items()
+    }
     if setup_s > 0:
         stages = {"setup": setup_s, **stages}
     return Estimate(float(sum(stages.values())), stages, speed)

@@ -27,6 +27,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import functools
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -56,9 +57,10 @@ from planner.starts import (
     random_starts,
     shared_assignments,
     single_random_starts,
-    spectral_seeded_count,
     spectral_seeded_search,
+    type_budget,
 )
+from planner.timelimit import feasible_at_time_limit
 
 Array = NDArray[np.float64]
 Work = dict[str, int]
@@ -100,6 +102,8 @@ class MethodSpec:
 
     work: Callable[[Runner], Work]
     run: Callable[[Runner, Work], tuple[list[Solution], str]]
+    elastic: tuple[str, ...] = ()
+    """Stages declared at their expected units that follow the work done (:attr:`Tracker.elastic`)."""
 
 
 # --------------------------------------------------------------------------------------------------
@@ -178,22 +182,45 @@ def _per_type_seeding(runner: Runner) -> bool:
     )
 
 
+SEARCH_ROUNDS = 1.5
+"""Rounds of single-robot moves a coordinate-descent start search is expected to screen after its first
+phase (measured on the benchmark problems: 1.0 when the best shared option is already a local optimum, 1.5
+on the heterogeneous team); the search's stage is elastic, so its declaration follows what it does."""
+
+
+def _expected_screened(problem: Problem, type_indices: list[int], budget: int) -> int:
+    """Assignments :func:`planner.starts.multiset_search` is expected to screen: every multiset within the
+    budget, else its coordinate descent's first phase (each type's options with every robot of the type on
+    it) and :data:`SEARCH_ROUNDS` rounds of moving one robot of each type to each other option.
+    """
+    total = n_multisets(problem, type_indices)
+    if total <= budget:
+        return total
+    options = [len(problem.types[ti].options) for ti in type_indices]
+    first = sum(options)
+    rounds = SEARCH_ROUNDS * sum(n - 1 for n in options)
+    return max(1, min(budget, math.ceil(first + rounds)))
+
+
 def _work_multi_optimized(runner: Runner) -> Work:
     problem = runner.problem
     budget = runner.options.screen_budget
     keep = runner.options.refine_top
     one = runner.optimisation_units(runner.screen_schedule, runner.screen_inits)
+    n_types = len(problem.types)
     if runner.spectral:
-        counts = [min(budget, n_multisets(problem, [ti])) for ti in range(len(problem.types))]
+        counts = [_expected_screened(problem, [ti], budget) for ti in range(n_types)]
         return {
             "screening": sum(counts) * one,
             "refining": sum(runner.halving_units(min(keep, c), protected=False) // runner.n_groups for c in counts)
             + runner.n_groups * runner.optimisation_units(runner.schedule, runner.inits),
         }
     if _per_type_seeding(runner):
-        n_candidates = spectral_seeded_count(problem, budget, max(2, keep))
+        share = type_budget(problem, budget, max(2, keep))
+        per_type = [_expected_screened(problem, [ti], share) for ti in range(n_types)]
+        n_candidates = sum(per_type) + 1 + sum(min(max(2, keep), n) - 1 for n in per_type)
     else:
-        n_candidates = min(budget, n_multisets(problem, range(len(problem.types))))
+        n_candidates = _expected_screened(problem, list(range(n_types)), budget)
     return {
         "screening": n_candidates * one,
         "refining": runner.halving_units(min(n_candidates, keep), protected=True),
@@ -251,7 +278,7 @@ METHOD_TABLE: dict[str, MethodSpec] = {
     "single_random": MethodSpec(_work_one, _run_single_random),
     "multi_random": MethodSpec(_work_one, _run_multi_random),
     "single_optimized": MethodSpec(_work_single_optimized, _run_single_optimized),
-    "multi_optimized": MethodSpec(_work_multi_optimized, _run_multi_optimized),
+    "multi_optimized": MethodSpec(_work_multi_optimized, _run_multi_optimized, elastic=("screening",)),
 }
 """Every start-location method of :data:`METHODS`, by name (the rest are the IAMSAR patterns,
 :data:`planner.patterns.PATTERN_TABLE`)."""
@@ -368,6 +395,7 @@ def plan(
     runner = Runner(problem, tracker, deadline)
     entry = METHOD_TABLE[method]
     work = entry.work(runner)
+    tracker.elastic = set(entry.elastic)
     tracker.total = max(1, sum(work.values()))
     tracker.price(estimate_work(problem, entry.work, setup_s=time.perf_counter() - t_start), t_start, deadline)
     timings: dict[str, float] = {}
@@ -394,6 +422,11 @@ def plan(
     robots = sorted(pos)
     t_rep = time.perf_counter()
     paths, repaired = repair_plan(problem, [pos[robot][0] for robot in robots], routers=runner.routers)
+    if runner.timed_out:  # a cut iterate may break a constraint the penalties had no time to enforce
+        starts = np.array([pos[robot][1] for robot in robots])
+        paths, held = feasible_at_time_limit(problem, paths, starts, runner.scoring, runner.routers)
+        repaired += held
+        how += "; paths cut by the time budget made feasible (see info['repaired'])" if held else ""
     timings["repair_s"] = time.perf_counter() - t_rep
     problems = ["the objective became non-finite during optimisation (numerical failure)"] if runner.nonfinite else []
     status = "time_limit" if runner.timed_out else ("max_iterations" if runner.hit_limit else "converged")
@@ -419,6 +452,7 @@ def plan(
                 "planned": tracker.total,
                 "overflow": tracker.overflow,
                 "shortfall": tracker.shortfall,
+                "resized": tracker.resized,
             },
             "initial_paths": [sol.initial for sol in sols],
             "repaired": repaired,

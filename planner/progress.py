@@ -6,7 +6,10 @@ declares the units of each of its stages from the runner's own schedule helpers
 (:meth:`~planner.runner.Runner.optimisation_units`, :meth:`~planner.runner.Runner.halving_units`) and runs
 every stage under :meth:`Tracker.stage`; so the fraction reported is the work done, and a mismatch between
 the declaration and the work shows as ``overflow`` (work beyond a stage's units) or ``shortfall``
-(declared work not done), both in ``PlanResult.info["work"]``.
+(declared work not done), both in ``PlanResult.info["work"]``. A stage whose work depends on what it finds
+(a start search by coordinate descent, which stops when no move improves) is *elastic*
+(:attr:`Tracker.elastic`): it is declared at its expected units, grows when it does more and shrinks to
+what it did when it ends, so its declaration is the work done.
 
 With an :class:`~planner.estimate.Estimate` (:meth:`Tracker.price`) every report also carries the predicted
 wall time and the seconds left: each stage's share of the estimate, scaled by the share of its units done.
@@ -68,6 +71,8 @@ class Tracker:
         self.estimate: Estimate | None = None
         self.t_start = time.perf_counter()
         self.deadline: float | None = None
+        self.elastic: set[str] = set()
+        self.resized = 0
 
     def price(self, estimate: Estimate, t_start: float, deadline: float | None) -> None:
         """Report ``estimate`` and the seconds left from now on (``t_start``: when the run began, a
@@ -120,14 +125,30 @@ class Tracker:
         try:
             yield
         finally:
-            self.shortfall += max(0, self.cap - self.done)
-            self.stage_done[name] = self.stage_done.get(name, 0) + max(0, self.cap - self.done)
-            self.done = self.cap
+            left = max(0, self.cap - self.done)
+            if name in self.elastic:  # ended before its expected units: the declaration shrinks to the work
+                self.stages[name] -= left
+                self.total = max(1, self.total - left)
+                self.resized -= left
+                self.cap = self.done
+            else:
+                self.shortfall += left
+                self.stage_done[name] = self.stage_done.get(name, 0) + left
+                self.done = self.cap
             self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - t0
 
     def tick(self, n: int = 1) -> None:
-        """Count ``n`` units of work (beyond the stage's declared units they count as overflow)."""
+        """Count ``n`` units of work (beyond the stage's declared units they count as overflow, or, in an
+        elastic stage, grow its declaration).
+        """
         room = max(0, self.cap - self.done)
+        if n > room and self.current in self.elastic:
+            grow = n - room
+            self.cap += grow
+            self.total += grow
+            self.stages[self.current] = self.stages.get(self.current, 0) + grow
+            self.resized += grow
+            room = n
         used = min(room, n)
         self.done += used
         self.stage_done[self.current] = self.stage_done.get(self.current, 0) + used

@@ -321,3 +321,82 @@ def repair_path(xy: Array, t: AgentTypeModel, router: Router | None, horizon: in
         act = back
     out = np.concatenate([act, np.repeat(act[-1:], horizon - active, axis=0)]) if active < horizon else act
     return out, changed
+
+
+def path_feasible(
+    xy: Array, t: AgentTypeModel, width: float, height: float, tol: float, *, check_return: bool = True
+) -> bool:
+    """Whether a finished path ``(T, 2)`` of type ``t`` passes every check of :func:`planner.checks.check_paths`:
+    inside the domain (``width`` x ``height``, domain units, ``tol`` absolute), the motion model's bounds,
+    zones, return to start (unless not ``check_return``) and endurance.
+    """
+    if not np.all(np.isfinite(xy)):
+        return False
+    if xy[:, 0].min() < -tol or xy[:, 1].min() < -tol or xy[:, 0].max() > width + tol or xy[:, 1].max() > height + tol:
+        return False
+    if t.motion.violations(xy, tol):
+        return False
+    act = xy[: t.active]
+    if t.zones and (any_contains(t.zones, act, tol).any() or any_crosses(t.zones, act[:-1], act[1:], tol).any()):
+        return False
+    if check_return and t.return_to_start and float(np.hypot(*(act[-1] - act[0]))) > t.step * (1 + 1e-9) + tol:
+        return False
+    return not bool(np.any(xy[t.active :] != act[-1]))
+
+
+def held_from(xy: Array, k: int) -> Array:
+    """The path's first ``k`` samples (at least one), then the robot held still at the last of them."""
+    k = max(1, min(k, len(xy)))
+    return np.concatenate([xy[:k], np.repeat(xy[k - 1 : k], len(xy) - k, axis=0)])
+
+
+def hold_feasible(xy: Array, t: AgentTypeModel, width: float, height: float, tol: float) -> tuple[Array, int]:
+    """A feasible path from a path that may break a constraint: the longest prefix that passes every check
+    (:func:`path_feasible`) with the robot held still after it, and the number of samples kept (``len(xy)``
+    when the path is feasible as it is).
+
+    A prefix of a feasible path is feasible (held still: no step, no turn, nothing after the endurance), so
+    the longest one is found by bisection. A type that returns to its start keeps the prefix up to the last
+    sample within one step of the start; the start alone, held, is always feasible.
+    """
+    xy = np.asarray(xy, dtype=np.float64)
+    n = len(xy)
+    if path_feasible(xy, t, width, height, tol):
+        return xy, n
+
+    def ok(k: int) -> bool:
+        return path_feasible(held_from(xy, k), t, width, height, tol, check_return=False)
+
+    lo, hi = 1, min(n, max(1, t.active))  # the answer lies in lo..hi
+    if not ok(lo):
+        return held_from(xy, 1), 1
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        if ok(mid):
+            lo = mid
+        else:
+            hi = mid - 1
+    if t.return_to_start:
+        near = np.flatnonzero(np.hypot(*(xy[:lo] - xy[0]).T) <= t.step * (1 + 1e-9) + tol)
+        lo = int(near[-1]) + 1
+    return held_from(xy, lo), lo
+
+
+def hold_feasible_plan(problem: Problem, paths: list[Array]) -> tuple[list[Array], list[str]]:
+    """:func:`hold_feasible` for every robot's path (team order), and a note per robot cut.
+
+    What a run cut by its time budget returns: a mid-optimisation iterate of a model that is not repaired
+    (the diff drive) may still break the domain or a zone before the penalties hold; each such path keeps
+    its feasible beginning and the robot waits there.
+    """
+    w, h = problem.basis.width, problem.basis.height
+    tol = 1e-9 * max(w, h)
+    out = []
+    notes = []
+    for r, xy in enumerate(paths):
+        t = problem.types[problem.robot_type[r]]
+        held, kept = hold_feasible(xy, t, w, h, tol)
+        out.append(held)
+        if kept < len(xy):
+            notes.append(f"robot {r} ({t.name}): held still from sample {kept - 1} (cut by the time budget)")
+    return out, notes

@@ -10,8 +10,8 @@ from typing import Any
 import pytest
 
 from planner import ProblemSpec, plan
-from planner.estimate import machine_speed
-from planner.methods import estimate, estimate_spec, work_cost
+from planner.estimate import KERNEL_SECONDS, estimate_work, machine_speed
+from planner.methods import METHOD_TABLE, estimate, estimate_spec, work_cost
 from planner.problem import build_problem
 from planner.progress import remaining_seconds
 from planner.result import PlanProgress
@@ -29,12 +29,25 @@ def small(**over: Any) -> ProblemSpec:
     return ProblemSpec.model_validate(doc)
 
 
-def test_the_machine_speed_is_measured_once_per_process() -> None:
+def test_the_machine_speed_is_kept_for_a_while_then_measured_again() -> None:
     first = machine_speed()
     assert 0 < first < 1e-3  # seconds per model microsecond
     t0 = time.perf_counter()
     assert machine_speed() == first
     assert time.perf_counter() - t0 < 0.01  # cached
+    t0 = time.perf_counter()
+    again = machine_speed(max_age_s=0.0)  # older than allowed: the kernel runs again
+    assert time.perf_counter() - t0 >= 0.8 * KERNEL_SECONDS
+    assert 0 < again < 1e-3 and machine_speed() == again
+
+
+def test_parallel_processes_divide_the_parallel_stages_only() -> None:
+    problem = build_problem(small())
+    one = estimate_work(problem, METHOD_TABLE["multi_optimized"].work, setup_s=0.5)
+    two = estimate_work(problem, METHOD_TABLE["multi_optimized"].work, setup_s=0.5, parallelism=2)
+    assert two.stages["setup"] >= 0.5 and two.stages["setup"] == pytest.approx(one.stages["setup"], abs=0.2)
+    for stage in ("screening", "refining"):
+        assert two.stages[stage] == pytest.approx(one.stages[stage] / 2, rel=0.05)
 
 
 def test_the_estimate_grows_with_the_horizon_the_team_and_the_screening() -> None:

@@ -389,11 +389,8 @@ def test_the_progress_estimate_is_the_work_done(method: str, mode: str) -> None:
     seen: list[PlanProgress] = []
     result = plan(_spec(doc), callback=seen.append, callback_interval_s=0.0)
     work = result.info["work"]
-    # no stage ever did more than it declared: the bar never stalls at a stage's end
-    assert work["overflow"] == 0
-    # exhaustive searches declare exactly what they do (coordinate descent may stop early: a jump forward)
-    if method != "multi_optimized" or mode != "auto":
-        assert work["shortfall"] == 0
+    # every stage did what it declared (a coordinate-descent search is elastic: its declaration follows it)
+    assert work["overflow"] == 0 and work["shortfall"] == 0
     assert work["planned"] == sum(work["stages"].values())
     fr = [p.fraction for p in seen]
     assert fr == sorted(fr) and fr[-1] == 1.0

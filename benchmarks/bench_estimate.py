@@ -7,8 +7,9 @@ the run made of itself (``PlanResult.info["estimate_s"]``: :mod:`planner.estimat
 machine's measured speed) beside its wall time (``PlanResult.wall_s``, the problem's set-up included), and
 their ratio. Target (issue 23): every estimate within 2x of its wall time. ``--quick`` (``make
 bench-estimate``) runs bench_planner's quick sizes of the sections named by ``--only`` (default: starts,
-hetero, scaling, synthetic); without it every section of ``make bench-planner`` runs, and the table goes to
-the ``estimate`` section of docs/benchmarks.md.
+hetero, scaling, synthetic); without it every section of ``make bench-planner`` runs. The table goes to the
+``estimate`` section of docs/benchmarks.md (with the command and the machine's load average before and
+after), unless ``--no-doc``.
 """
 
 from __future__ import annotations
@@ -52,6 +53,7 @@ def recording_plan(problem: Any, **kwargs: Any) -> PlanResult:
                 "K": result.n_coefficients,
                 "estimate": float(estimate),
                 "wall": float(result.wall_s),
+                "status": result.status,
             }
         )
         r = ROWS[-1]
@@ -65,7 +67,9 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--only", default="", help="comma-separated bench_planner sections")
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--no-doc", action="store_true", help="do not write the section of docs/benchmarks.md")
     args = ap.parse_args()
+    load_before = os.getloadavg()
     only = args.only or (QUICK_SECTIONS if args.quick else "")
     command = "python benchmarks/bench_estimate.py" + (" --quick" if args.quick else "")
     command += f" --only {args.only}" if args.only else ""
@@ -96,8 +100,8 @@ def main() -> int:
         f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; every `planner.plan` call of those "
         "bench_planner sections, estimate (`PlanResult.info['estimate_s']`) against wall time (`wall_s`)",
         "",
-        "| section | objective | method | robots | T | K | estimate s | wall s | estimate / wall |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| section | objective | method | robots | T | K | status | estimate s | wall s | estimate / wall |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     ratios = []
     for r in ROWS:
@@ -105,7 +109,7 @@ def main() -> int:
         ratios.append(ratio)
         lines.append(
             f"| {r['section']} | {r['objective']} | {r['method']} | {r['robots']} | {r['T']} | {r['K']} | "
-            f"{r['estimate']:.2f} | {r['wall']:.2f} | {ratio:.2f} |"
+            f"{r['status']} | {r['estimate']:.2f} | {r['wall']:.2f} | {ratio:.2f} |"
         )
     lines.append("")
     if ratios:
@@ -116,16 +120,26 @@ def main() -> int:
             f"ratios {min(ratios):.2f} to {max(ratios):.2f}, median {sorted(ratios)[len(ratios) // 2]:.2f})"
         )
     lines.append(f"- total wall time {time.perf_counter() - t0:.0f} s")
+    load_after = os.getloadavg()
+    lines.append(
+        "- load average (1, 5, 15 min) before "
+        + ", ".join(f"{x:.1f}" for x in load_before)
+        + ", after "
+        + ", ".join(f"{x:.1f}" for x in load_after)
+    )
     body = "\n".join(lines)
     print(body)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(body + "\n")
-    if not args.quick and not args.only:
+    if not args.no_doc:
         from report import write_section
 
+        make = "make bench-estimate" if args.quick and not args.only else "make bench-estimate-full"
         write_section(
-            "estimate", "## Estimate against wall time (planner)\n\n" + body, command="make bench-estimate-full"
+            "estimate",
+            "## Estimate against wall time (planner, issue 23)\n\n" + body,
+            command=make if not args.only else command,
         )
     return 0
 

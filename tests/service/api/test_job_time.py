@@ -106,13 +106,13 @@ def _run_bounded(client: TestClient, inputs: dict[str, Any]) -> tuple[dict[str, 
     return client.get(f"/jobs/{job_id}/results").json(), wall
 
 
-def _long_inputs(raster: dict[str, Any], **options: Any) -> dict[str, Any]:
-    """A plan that takes minutes without a budget: the README's UAVs over a long horizon at high iteration caps.
-
-    UAVs only (their paths are repaired into bounds): a diff-drive robot cut off before its penalties hold
-    can leave the domain, and that plan fails rather than being returned.
+def _long_inputs(raster: dict[str, Any], *, diff_drive: bool = False, **options: Any) -> dict[str, Any]:
+    """A plan that takes minutes without a budget: the README's UAVs over a long horizon at high iteration caps
+    (``diff_drive``: the README's whole team, its UGV a diff drive).
     """
     inputs = _readme_inputs(raster, horizon_s=1200, options={"max_iterations": 5000, **options})
+    if diff_drive:
+        return inputs
     inputs["team"] = README_TEAM[:1]
     zones = inputs["start_zones"]["features"]
     inputs["start_zones"]["features"] = [z for z in zones if z["properties"]["robot_types"] == ["uav"]]
@@ -140,6 +140,17 @@ def test_the_users_time_budget_bounds_the_job(make_client: MakeClient) -> None:
     results, wall = _run_bounded(client, _long_inputs(raster, time_budget_s=budget, baseline=False))
     assert results["plan"]["status"] == "time_limit"
     assert wall <= budget + 10, f"the job ran {wall:.1f} s against a budget of {budget} s"
+
+
+def test_a_diff_drive_cut_by_the_budget_ends_time_limit_with_every_robot(make_client: MakeClient) -> None:
+    # a diff drive's iterate cut mid-optimisation may leave the domain: the job still returns a feasible plan
+    # (the bound on the job's wall time is the test above's)
+    client = make_client()
+    raster = _raster(client)
+    inputs = _long_inputs(raster, diff_drive=True, time_budget_s=3.0, baseline=False)
+    results, _ = _run_bounded(client, inputs)
+    assert results["plan"]["status"] == "time_limit", results["plan"]
+    assert len(results["trajectories"]["features"]) == 3  # the UAVs and the UGV
 
 
 def test_the_budget_is_split_between_the_plan_its_baseline_and_the_exports() -> None:

@@ -1,6 +1,7 @@
 """The planner's wall-time estimate against the actual wall time, on the problems of ``make bench-planner``.
 
-    python benchmarks/bench_estimate.py [--quick] [--only SECTIONS] [--out FILE]
+    python benchmarks/bench_estimate.py [--quick] [--only SECTIONS] [--out FILE] [--no-doc]
+    python benchmarks/bench_estimate.py --calibrate
 
 Runs the sections of ``benchmarks/bench_planner.py`` with every ``planner.plan`` call recorded: the estimate
 the run made of itself (``PlanResult.info["estimate_s"]``: :mod:`planner.estimate`, the work model at this
@@ -9,7 +10,9 @@ their ratio. Target (issue 23): every estimate within 2x of its wall time. ``--q
 bench-estimate``) runs bench_planner's quick sizes of the sections named by ``--only`` (default: starts,
 hetero, scaling, synthetic); without it every section of ``make bench-planner`` runs. The table goes to the
 ``estimate`` section of docs/benchmarks.md (with the command and the machine's load average before and
-after), unless ``--no-doc``.
+after), unless ``--no-doc``. ``--calibrate`` prints the evaluation-cost model (:func:`planner.estimate.
+evaluation_cost`) against timed runs of 60 iterations at one level (no tolerance: a known number of
+evaluations), the measurement its constants were fitted to.
 """
 
 from __future__ import annotations
@@ -42,7 +45,7 @@ def recording_plan(problem: Any, **kwargs: Any) -> PlanResult:
     result = planner_plan(problem, **kwargs)
     spec = problem if isinstance(problem, ProblemSpec) else problem.spec
     estimate = result.info.get("estimate_s")
-    if estimate is not None and result.status != "failed":
+    if estimate is not None:
         ROWS.append(
             {
                 "section": SECTION,
@@ -61,6 +64,50 @@ def recording_plan(problem: Any, **kwargs: Any) -> PlanResult:
     return result
 
 
+CALIBRATION = [
+    (250, 4, 10, "ergodic"),
+    (1000, 4, 10, "ergodic"),
+    (4000, 4, 10, "ergodic"),
+    (1000, 1, 10, "ergodic"),
+    (1000, 16, 10, "ergodic"),
+    (1000, 4, 5, "ergodic"),
+    (1000, 4, 20, "ergodic"),
+    (1800, 8, 10, "ergodic"),
+    (1800, 8, 64, "ergodic"),
+    (1800, 8, 128, "ergodic"),
+    (4000, 16, 10, "ergodic"),
+    (1000, 4, 10, "detection"),
+    (4000, 4, 10, "detection"),
+    (1000, 16, 10, "detection"),
+]
+"""(horizon steps, robots, K, objective) of the calibration runs (REF-GMM3, integrator, method fixed)."""
+
+
+def calibrate() -> int:
+    """Print the estimate against the wall time of one-level runs of 60 iterations (the speed measured anew
+    before each)."""
+    from planner.estimate import machine_speed
+
+    print("| T | robots | K | objective | estimate s | wall s | estimate / wall |")
+    print("|---|---|---|---|---|---|---|")
+    for steps, n, k, objective in CALIBRATION:
+        doc = bench_planner.ref_doc(
+            method="fixed",
+            horizon_steps=steps,
+            n_coefficients=k,
+            objective=objective,
+            starts=[[0.05 + 0.9 * i / max(1, n - 1), 0.05] for i in range(n)],
+        )
+        doc["team"][0]["count"] = n
+        doc["team"][0]["start_candidates"] = []
+        doc["options"] = {"levels": 1, "max_iterations": 60, "tolerance": 0, "initial_paths": ["random"]}
+        machine_speed(max_age_s=0.0)
+        r = planner_plan(ProblemSpec.model_validate(doc))
+        est = float(r.info["estimate_s"])
+        print(f"| {steps} | {n} | {k} | {objective} | {est:.3f} | {r.wall_s:.3f} | {est / r.wall_s:.2f} |", flush=True)
+    return 0
+
+
 def main() -> int:
     global SECTION
     ap = argparse.ArgumentParser()
@@ -68,7 +115,10 @@ def main() -> int:
     ap.add_argument("--only", default="", help="comma-separated bench_planner sections")
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--no-doc", action="store_true", help="do not write the section of docs/benchmarks.md")
+    ap.add_argument("--calibrate", action="store_true", help="the cost model against one-level timed runs")
     args = ap.parse_args()
+    if args.calibrate:
+        return calibrate()
     load_before = os.getloadavg()
     only = args.only or (QUICK_SECTIONS if args.quick else "")
     command = "python benchmarks/bench_estimate.py" + (" --quick" if args.quick else "")

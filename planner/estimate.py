@@ -5,11 +5,14 @@ Every method declares its work as budgeted L-BFGS iterations per time level (:mo
 :data:`EVALS_PER_ITERATION` evaluations of the objective and its gradient, and one evaluation of ``R`` robots
 x ``m`` samples costs, in *model microseconds* (:func:`evaluation_cost`),
 
-    C0 + C_TYPE x (types) + C_SAMPLE R m + basis(R m, K) + C_PAIR x (detection pairs)
+    C0 + (C_TYPE + C_STEP m) x (types) + C_SAMPLE R m + basis(R m, K) + C_PAIR x (detection pairs)
 
 ``basis`` the basis's own cost model (:func:`planner.basis.choose_method`: direct sums or the NUFFT, whichever
 the run uses), the detection pairs the (sample, cell) pairs the detection model visits (each type's robots
-x its strided samples x its stencil's cells). Each level is expected to use a measured share of its
+x its strided samples x its stencil's cells). The constants were fitted to timed runs of 60 iterations at one
+level (ergodic and detection, 1-16 robots, 250-4000 steps, K 5-128; ``python benchmarks/bench_estimate.py
+--calibrate`` prints the model against the measurement: 0.8-1.2x when they were fitted) relative to the speed
+kernel, so only their ratios matter. Each level is expected to use a measured share of its
 iteration cap before the tolerance stops it (:data:`LEVEL_SHARE`), and the work outside the levels is a
 measured share of theirs (:data:`OUTSIDE_SHARE`). A start search that may end before its budget (coordinate
 descent) is priced by the assignments it is expected to screen (:mod:`planner.methods`).
@@ -40,14 +43,17 @@ from planner.trajectory import n_steps
 if TYPE_CHECKING:
     from planner.progress import Tracker
 
-C0 = 300.0
+C0 = 100.0
 """Fixed cost of one evaluation (model microseconds): the objective's Python calls."""
-C_TYPE = 500.0
-"""Fixed cost of one evaluation per robot type in it (model microseconds): its block's rollout, terms and
+C_TYPE = 100.0
+"""Fixed cost of one evaluation per robot type in it (model microseconds): its block's terms and
 footprint-weighted coefficients."""
-C_SAMPLE = 0.6
+C_SAMPLE = 1.0
 """Cost per robot-sample of one evaluation (model microseconds): rollout, penalties, L-BFGS-B's vectors."""
-C_PAIR = 0.2
+C_STEP = 1.0
+"""Cost per time step of each type's block of one evaluation (model microseconds): the per-step work that
+does not grow with the robots (cumulative sums along time, the endurance and return terms)."""
+C_PAIR = 0.16
 """Cost per (sample, cell) pair the detection model visits (model microseconds)."""
 EVALS_PER_ITERATION = 1.07
 """Objective evaluations per L-BFGS-B iteration (line searches), measured on the benchmark problems."""
@@ -59,7 +65,7 @@ LEVEL_SHARE: dict[tuple[str, str], float] = {
     ("spectral", "middle"): 0.15,
     ("spectral", "final"): 0.1,
     ("detection", "rest"): 0.9,
-    ("detection", "middle"): 0.1,
+    ("detection", "middle"): 0.25,
     ("detection", "final"): 0.1,
 }
 """Share of a level's iteration cap an optimisation is expected to use before ``tolerance`` stops it, by
@@ -67,9 +73,9 @@ planner (``ergodic`` joint, ``spectral`` ergodic by bands, ``detection``) and by
 first level's ``rest`` after its initial-path trials (the trials and the screening level run to their cap),
 the ``middle`` levels and the ``final`` one. Measured on the benchmark problems (levels timed one by one):
 the trials and screening 0.9-1.0; the first level's rest 0.66-1.0 joint, 0.16-0.4 spectral; the middle
-levels 0.05-1.0 joint (one problem converges, the next runs to the cap), 0.07 spectral, 0.02 detection;
-the final level 0.02-1.0 joint, 0.05 spectral, 0.01 detection. With ``tolerance`` 0 every level runs to
-its cap (share 1)."""
+levels 0.05-1.0 joint (one problem converges, the next runs to the cap), 0.07 spectral, 0.02 (synthetic
+maps) to 0.5 (the real site) detection; the final level 0.02-1.0 joint, 0.05 spectral, 0.01 detection.
+With ``tolerance`` 0 every level runs to its cap (share 1)."""
 OUTSIDE_SHARE = 0.12
 """Time spent outside the levels' optimisations (initial paths, the penalty raising, the repair, checks and
 scores) as a share of the levels' (measured 0.05-0.2 on the benchmark problems)."""
@@ -111,7 +117,8 @@ def evaluation_cost(problem: Problem, factor: int, robots: Sequence[int]) -> flo
     """
     m = n_steps(problem.horizon_steps, factor) + 1
     samples = sum(robots) * m
-    cost = C0 + C_TYPE * sum(1 for n in robots if n > 0) + C_SAMPLE * samples
+    types = sum(1 for n in robots if n > 0)
+    cost = C0 + (C_TYPE + C_STEP * m) * types + C_SAMPLE * samples
     options = problem.spec.options
     detection = problem.objective == "detection"
     if not detection or options.ergodic_weight > 0:
@@ -119,7 +126,6 @@ def evaluation_cost(problem: Problem, factor: int, robots: Sequence[int]) -> flo
         method = options.coefficients if options.coefficients != "auto" else choose_method(k, samples)
         if method == "nufft":  # the grid's transform once per type with a footprint of its own
             m2 = 2 * k
-            types = sum(1 for n in robots if n > 0)
             cost += types * (300.0 + 0.023 * m2 * m2 * math.log2(m2)) + 0.4 * samples
         else:
             cost += samples * k * (0.015 + 0.0006 * k)

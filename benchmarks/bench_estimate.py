@@ -1,14 +1,18 @@
 """The planner's wall-time estimate against the actual wall time, on the problems of ``make bench-planner``.
 
-    python benchmarks/bench_estimate.py [--quick] [--only SECTIONS] [--out FILE]
+    python benchmarks/bench_estimate.py [--quick] [--only SECTIONS] [--out FILE] [--no-doc]
+    python benchmarks/bench_estimate.py --calibrate
 
 Runs the sections of ``benchmarks/bench_planner.py`` with every ``planner.plan`` call recorded: the estimate
 the run made of itself (``PlanResult.info["estimate_s"]``: :mod:`planner.estimate`, the work model at this
 machine's measured speed) beside its wall time (``PlanResult.wall_s``, the problem's set-up included), and
 their ratio. Target (issue 23): every estimate within 2x of its wall time. ``--quick`` (``make
 bench-estimate``) runs bench_planner's quick sizes of the sections named by ``--only`` (default: starts,
-hetero, scaling, synthetic); without it every section of ``make bench-planner`` runs, and the table goes to
-the ``estimate`` section of docs/benchmarks.md.
+hetero, scaling, synthetic); without it every section of ``make bench-planner`` runs. The table goes to the
+``estimate`` section of docs/benchmarks.md (with the command and the machine's load average before and
+after), unless ``--no-doc``. ``--calibrate`` prints the evaluation-cost model (:func:`planner.estimate.
+evaluation_cost`) against timed runs of 60 iterations at one level (no tolerance: a known number of
+evaluations), the measurement its constants were fitted to.
 """
 
 from __future__ import annotations
@@ -41,7 +45,7 @@ def recording_plan(problem: Any, **kwargs: Any) -> PlanResult:
     result = planner_plan(problem, **kwargs)
     spec = problem if isinstance(problem, ProblemSpec) else problem.spec
     estimate = result.info.get("estimate_s")
-    if estimate is not None and result.status != "failed":
+    if estimate is not None:
         ROWS.append(
             {
                 "section": SECTION,
@@ -52,11 +56,56 @@ def recording_plan(problem: Any, **kwargs: Any) -> PlanResult:
                 "K": result.n_coefficients,
                 "estimate": float(estimate),
                 "wall": float(result.wall_s),
+                "status": result.status,
             }
         )
         r = ROWS[-1]
         print(f"  {SECTION} {r['method']} T={r['T']} est {r['estimate']:.2f} wall {r['wall']:.2f}", file=sys.stderr)
     return result
+
+
+CALIBRATION = [
+    (250, 4, 10, "ergodic"),
+    (1000, 4, 10, "ergodic"),
+    (4000, 4, 10, "ergodic"),
+    (1000, 1, 10, "ergodic"),
+    (1000, 16, 10, "ergodic"),
+    (1000, 4, 5, "ergodic"),
+    (1000, 4, 20, "ergodic"),
+    (1800, 8, 10, "ergodic"),
+    (1800, 8, 64, "ergodic"),
+    (1800, 8, 128, "ergodic"),
+    (4000, 16, 10, "ergodic"),
+    (1000, 4, 10, "detection"),
+    (4000, 4, 10, "detection"),
+    (1000, 16, 10, "detection"),
+]
+"""(horizon steps, robots, K, objective) of the calibration runs (REF-GMM3, integrator, method fixed)."""
+
+
+def calibrate() -> int:
+    """Print the estimate against the wall time of one-level runs of 60 iterations (the speed measured anew
+    before each)."""
+    from planner.estimate import machine_speed
+
+    print("| T | robots | K | objective | estimate s | wall s | estimate / wall |")
+    print("|---|---|---|---|---|---|---|")
+    for steps, n, k, objective in CALIBRATION:
+        doc = bench_planner.ref_doc(
+            method="fixed",
+            horizon_steps=steps,
+            n_coefficients=k,
+            objective=objective,
+            starts=[[0.05 + 0.9 * i / max(1, n - 1), 0.05] for i in range(n)],
+        )
+        doc["team"][0]["count"] = n
+        doc["team"][0]["start_candidates"] = []
+        doc["options"] = {"levels": 1, "max_iterations": 60, "tolerance": 0, "initial_paths": ["random"]}
+        machine_speed(max_age_s=0.0)
+        r = planner_plan(ProblemSpec.model_validate(doc))
+        est = float(r.info["estimate_s"])
+        print(f"| {steps} | {n} | {k} | {objective} | {est:.3f} | {r.wall_s:.3f} | {est / r.wall_s:.2f} |", flush=True)
+    return 0
 
 
 def main() -> int:
@@ -65,7 +114,12 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--only", default="", help="comma-separated bench_planner sections")
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--no-doc", action="store_true", help="do not write the section of docs/benchmarks.md")
+    ap.add_argument("--calibrate", action="store_true", help="the cost model against one-level timed runs")
     args = ap.parse_args()
+    if args.calibrate:
+        return calibrate()
+    load_before = os.getloadavg()
     only = args.only or (QUICK_SECTIONS if args.quick else "")
     command = "python benchmarks/bench_estimate.py" + (" --quick" if args.quick else "")
     command += f" --only {args.only}" if args.only else ""
@@ -96,8 +150,8 @@ def main() -> int:
         f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; every `planner.plan` call of those "
         "bench_planner sections, estimate (`PlanResult.info['estimate_s']`) against wall time (`wall_s`)",
         "",
-        "| section | objective | method | robots | T | K | estimate s | wall s | estimate / wall |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| section | objective | method | robots | T | K | status | estimate s | wall s | estimate / wall |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     ratios = []
     for r in ROWS:
@@ -105,7 +159,7 @@ def main() -> int:
         ratios.append(ratio)
         lines.append(
             f"| {r['section']} | {r['objective']} | {r['method']} | {r['robots']} | {r['T']} | {r['K']} | "
-            f"{r['estimate']:.2f} | {r['wall']:.2f} | {ratio:.2f} |"
+            f"{r['status']} | {r['estimate']:.2f} | {r['wall']:.2f} | {ratio:.2f} |"
         )
     lines.append("")
     if ratios:
@@ -116,16 +170,26 @@ def main() -> int:
             f"ratios {min(ratios):.2f} to {max(ratios):.2f}, median {sorted(ratios)[len(ratios) // 2]:.2f})"
         )
     lines.append(f"- total wall time {time.perf_counter() - t0:.0f} s")
+    load_after = os.getloadavg()
+    lines.append(
+        "- load average (1, 5, 15 min) before "
+        + ", ".join(f"{x:.1f}" for x in load_before)
+        + ", after "
+        + ", ".join(f"{x:.1f}" for x in load_after)
+    )
     body = "\n".join(lines)
     print(body)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(body + "\n")
-    if not args.quick and not args.only:
+    if not args.no_doc:
         from report import write_section
 
+        make = "make bench-estimate" if args.quick and not args.only else "make bench-estimate-full"
         write_section(
-            "estimate", "## Estimate against wall time (planner)\n\n" + body, command="make bench-estimate-full"
+            "estimate",
+            "## Estimate against wall time (planner, issue 23)\n\n" + body,
+            command=make if not args.only else command,
         )
     return 0
 

@@ -88,6 +88,10 @@ SPEED_TTL_S = 60.0
 PARALLEL_STAGES = ("screening", "refining")
 """Stages whose optimisations are independent and may run in parallel processes
 (:func:`estimate_work`'s ``parallelism`` divides their time)."""
+PARALLEL_EFFICIENCY = 0.8
+"""Share of a core each process beyond the first adds to those stages: with 2 processes a plan's critical
+path was 1.63x shorter than with one (docs/benchmarks.md, section scale), the rest lost to the
+pool's overhead and to the last, uneven batch of each map."""
 
 
 @dataclass(frozen=True)
@@ -266,13 +270,13 @@ def estimate_work(problem: Problem, work: WorkOf, *, setup_s: float = 0.0, paral
     ``setup_s`` the time already spent building the problem (seconds), added as stage ``setup`` with the
     speed kernel's time when it ran for this estimate. ``parallelism`` the number of processes the run's
     independent optimisations are spread over: the time of the stages in :data:`PARALLEL_STAGES` is divided
-    by it (the one place the estimate accounts for parallel screening and refinement; 1: one process). By
-    method name: :func:`planner.methods.estimate`.
+    by ``1 + (parallelism - 1) x PARALLEL_EFFICIENCY`` (the one place the estimate accounts for parallel
+    screening and refinement; 1: one process). By method name: :func:`planner.methods.estimate`.
     """
     t0 = time.perf_counter()
     speed = machine_speed()
     setup_s += time.perf_counter() - t0
-    share = 1.0 / max(1, parallelism)
+    share = 1.0 / (1.0 + (max(1, parallelism) - 1) * PARALLEL_EFFICIENCY)
     stages = {
         stage: cost * speed * (share if stage in PARALLEL_STAGES else 1.0)
         for stage, cost in work_cost(problem, work).items()

@@ -80,11 +80,12 @@ def work_cost(problem: Problem, method: str | None = None) -> dict[str, float]:
     return _work_cost(problem, _priced_work(method or problem.spec.method))
 
 
-def estimate(problem: Problem, method: str | None = None, *, setup_s: float = 0.0) -> Estimate:
+def estimate(problem: Problem, method: str | None = None, *, setup_s: float = 0.0, parallelism: int = 1) -> Estimate:
     """Predict the wall time of planning ``problem`` with ``method`` (default: the problem's) on this machine
-    (:func:`planner.estimate.estimate_work`); ``setup_s`` the seconds already spent building it.
+    (:func:`planner.estimate.estimate_work`); ``setup_s`` the seconds already spent building it,
+    ``parallelism`` the processes its screening and refinement are spread over (:mod:`planner.parallel`).
     """
-    return estimate_work(problem, _priced_work(method or problem.spec.method), setup_s=setup_s)
+    return estimate_work(problem, _priced_work(method or problem.spec.method), setup_s=setup_s, parallelism=parallelism)
 
 
 def estimate_spec(spec: ProblemSpec, method: str | None = None) -> Estimate:
@@ -465,7 +466,11 @@ def plan(
     work = entry.work(runner)
     tracker.elastic = set(entry.elastic)
     tracker.total = max(1, sum(work.values()))
-    tracker.price(estimate_work(problem, entry.work, setup_s=time.perf_counter() - t_start), t_start, deadline)
+    tracker.price(
+        estimate_work(problem, entry.work, setup_s=time.perf_counter() - t_start, parallelism=processes),
+        t_start,
+        deadline,
+    )
     timings: dict[str, float] = {}
     planner_mode = "spectral" if runner.spectral else "joint"
     try:

@@ -168,15 +168,16 @@ def _advice(inputs: PlanSearchInputs, ratio: float) -> str:
     return ", ".join(parts)
 
 
-def estimate_job(inputs: PlanSearchInputs, raster: RasterInfo) -> float:
-    """Predicted wall time of a ``plan-search`` job with these inputs on this raster (seconds); at most its
-    ``options.time_budget_s``, within which it ends.
+def estimate_job(inputs: PlanSearchInputs, raster: RasterInfo, processes: int = 1) -> float:
+    """Predicted wall time of a ``plan-search`` job with these inputs on this raster (seconds), its planning
+    spread over ``processes`` (``Settings.plan_process_count``); at most its ``options.time_budget_s``,
+    within which it ends.
     """
     t0 = time.perf_counter()
     spec = stand_in_spec(inputs, raster)
     problem = planner.problem.build_problem(spec)
     setup = time.perf_counter() - t0
-    plan = planner.methods.estimate(problem, setup_s=setup)
+    plan = planner.methods.estimate(problem, setup_s=setup, parallelism=processes)
     total = plan.seconds
     if planner.report.plans_single_random(spec, inputs.options.baseline):
         base_spec = planner.report.single_random_spec(spec)
@@ -195,6 +196,6 @@ def plan_search_estimate(inputs: PlanSearchInputs, rasters: RasterLookup, settin
     raster = rasters(inputs.orthomosaic.raster_id)
     if raster is None:  # the check refuses this request before
         return JobEstimate(0.0)
-    seconds = estimate_job(inputs, raster)
+    seconds = estimate_job(inputs, raster, settings.plan_process_count)
     ratio = 1.1 * seconds / settings.max_job_seconds  # a tenth to spare
     return JobEstimate(seconds, _advice(inputs, max(1.0, ratio)), ("inputs.horizon_s", "inputs.dt_s", "inputs.team"))

@@ -10,7 +10,7 @@ from typing import Any
 import pytest
 
 from planner import ProblemSpec, plan
-from planner.estimate import KERNEL_SECONDS, estimate_work, machine_speed
+from planner.estimate import KERNEL_SECONDS, PARALLEL_EFFICIENCY, estimate_work, machine_speed
 from planner.methods import METHOD_TABLE, estimate, estimate_spec, work_cost
 from planner.problem import build_problem
 from planner.progress import remaining_seconds
@@ -47,7 +47,8 @@ def test_parallel_processes_divide_the_parallel_stages_only() -> None:
     two = estimate_work(problem, METHOD_TABLE["multi_optimized"].work, setup_s=0.5, parallelism=2)
     assert two.stages["setup"] >= 0.5 and two.stages["setup"] == pytest.approx(one.stages["setup"], abs=0.2)
     for stage in ("screening", "refining"):
-        assert two.stages[stage] == pytest.approx(one.stages[stage] / 2, rel=0.05)
+        assert two.stages[stage] == pytest.approx(one.stages[stage] / (1 + PARALLEL_EFFICIENCY), rel=0.05)
+        assert two.stages[stage] < one.stages[stage]
 
 
 def test_the_estimate_grows_with_the_horizon_the_team_and_the_screening() -> None:

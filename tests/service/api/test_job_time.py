@@ -126,7 +126,7 @@ def test_a_job_runs_under_the_server_bound_and_ends_time_limit(
     client = make_client(max_job_seconds=bound)
     raster = _raster(client)
     # an estimate that is far too low: the bound must still hold while the job runs
-    monkeypatch.setattr(job_time, "estimate_job", lambda inputs, raster: 1.0)
+    monkeypatch.setattr(job_time, "estimate_job", lambda inputs, raster, processes=1: 1.0)
     results, wall = _run_bounded(client, _long_inputs(raster))
     assert results["plan"]["status"] == "time_limit"
     assert len(results["trajectories"]["features"]) == 2  # the best plan so far, every robot

@@ -181,7 +181,12 @@ class DiffDrive(MotionModel):
         return out
 
     def violations(self, xy: Array, tol: float) -> list[str]:
-        """The speed check, and every heading change within ``curvature`` times the step (where moving)."""
+        """The speed check, and every heading change within ``curvature`` times the step (where moving).
+
+        A heading is only known to the positions' round-off over its segment's length: a robot that barely
+        moves (a step of 1e-8 at coordinates near 1) has headings good to about 1e-8 rad, so each turn is
+        allowed that round-off of its two segments on top of the bound.
+        """
         out = super().violations(xy, tol)
         seg = np.diff(xy, axis=0)
         steps = np.linalg.norm(seg, axis=1)
@@ -189,6 +194,10 @@ class DiffDrive(MotionModel):
             heading = np.arctan2(seg[:, 1], seg[:, 0])
             turn = np.abs(np.angle(np.exp(1j * np.diff(heading))))
             moving = steps[1:] > 1e-9 * self.step
-            if np.any(turn[moving] > self.curvature * steps[1:][moving] * (1 + 1e-6) + 1e-9):
+            ulp = 4.0 * np.finfo(np.float64).eps * max(1.0, float(np.max(np.abs(xy))))  # position round-off
+            with np.errstate(divide="ignore"):
+                slack = 2.0 * ulp * (1.0 / steps[:-1] + 1.0 / steps[1:])  # heading round-off, radians
+            allowed = self.curvature * steps[1:] * (1 + 1e-6) + 1e-9 + slack
+            if np.any(turn[moving] > allowed[moving]):
                 out.append("turns tighter than its max_curvature")
         return out

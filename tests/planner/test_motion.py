@@ -118,6 +118,20 @@ def test_any_controls_keep_the_bounds(name: str) -> None:
         assert m.violations(pos[:, robot, :].T, 1e-12) == []
 
 
+def test_a_diff_drive_that_barely_moves_while_turning_at_its_bound_passes_the_check() -> None:
+    m = model("diff_drive")
+    steps = 400
+    params = np.zeros(m.param_shape(1, steps))
+    params[0, 1 : 1 + steps] = -18.0  # speed ~ 1.5e-8 of the top one: nearly stopped
+    params[0, 1 + steps :] = 40.0  # tanh(b) = 1: every step turns at the curvature bound
+    params[0, 1 + steps // 2 : 1 + steps] = -16.0  # the second half a little faster, still barely moving
+    pos, _ = m.rollout(params, m.step, np.array([[123.456, 78.9]]))
+    assert m.violations(pos[:, 0, :].T, 1e-12) == []
+    xy = pos[:, 0, :].T.copy()
+    xy[200:] = xy[200] + (xy[200:] - xy[200]) @ np.array([[0.0, 1.0], [-1.0, 0.0]])  # a 90-degree kink
+    assert "turns tighter than its max_curvature" in m.violations(xy, 1e-12)
+
+
 @pytest.mark.parametrize("name", MOTION_NAMES)
 def test_a_path_too_fast_is_reported(name: str) -> None:
     m = model(name)

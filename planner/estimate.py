@@ -89,9 +89,10 @@ PARALLEL_STAGES = ("screening", "refining")
 """Stages whose optimisations are independent and may run in parallel processes
 (:func:`estimate_work`'s ``parallelism`` divides their time)."""
 PARALLEL_EFFICIENCY = 0.8
-"""Share of a core each process beyond the first adds to those stages: with 2 processes a plan's critical
-path was 1.63x shorter than with one (docs/benchmarks.md, section scale), the rest lost to the
-pool's overhead and to the last, uneven batch of each map."""
+"""Share of a core each process beyond the first adds to those stages. With 2 processes a plan was 1.91x
+faster in wall time on a quiet machine and 1.63x on the critical path's CPU time on a loaded one (0.91 and
+0.63 of a core; docs/benchmarks.md, section scale): the rest is lost to the pool's overhead and to the
+last, uneven batch of each map."""
 
 
 @dataclass(frozen=True)

@@ -30,11 +30,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from planner.checks import make_result
-from planner.errors import InfeasibleTeamError
 from planner.problem import Problem, build_problem
 from planner.repair import repair_plan
 from planner.result import PlanResult
 from planner.spec import ProblemSpec
+from planner.starts import given_starts
 
 Array = NDArray[np.float64]
 
@@ -214,13 +214,10 @@ def plan_lawnmower(
     if isinstance(problem, ProblemSpec):
         problem = build_problem(problem)
     robots = list(range(problem.n_robots))
-    if starts is None and problem.spec.starts is not None:
-        starts = problem.spec.starts
+    given = given_starts(problem, starts)
     refs: list[dict[str, object]]
-    if starts is not None:
-        st = np.asarray(starts, dtype=np.float64).reshape(-1, 2)
-        if st.shape[0] != problem.n_robots:
-            raise InfeasibleTeamError(f"starts has {st.shape[0]} points, the team has {problem.n_robots} robots")
+    if given is not None:
+        st = given
         refs = [{"kind": "fixed"} for _ in robots]
         how = "lawnmower sweep of the 90%-mass box from the given starts"
     else:

@@ -19,8 +19,9 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
+from planner.errors import InfeasibleTeamError
 from planner.geometry import contains
 from planner.problem import Problem, StartOption, check_starts
 
@@ -82,6 +83,22 @@ def nearest_start(problem: Problem, robot: int, ti: int, point: Array, share: in
                 tri = tr
                 break
     return RobotStart(robot, ti, q, tri, {"kind": pl.kind, "index": pl.index}, share)
+
+
+def given_starts(problem: Problem, starts: ArrayLike | None) -> Array | None:
+    """The starts a plan is told to fly from: ``starts``, else the problem file's ``starts``, as
+    ``(n_robots, 2)`` points (domain units); None when neither gives them.
+
+    Raises :class:`~planner.errors.InfeasibleTeamError` when their number is not the team's.
+    """
+    if starts is None:
+        starts = problem.spec.starts
+    if starts is None:
+        return None
+    st = np.asarray(starts, dtype=np.float64).reshape(-1, 2)
+    if st.shape[0] != problem.n_robots:
+        raise InfeasibleTeamError(f"starts has {st.shape[0]} points, the team has {problem.n_robots} robots")
+    return st
 
 
 def fixed_starts(problem: Problem, starts: Array) -> list[RobotStart]:

@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from planner.checks import make_result
-from planner.errors import InfeasibleTeamError, InvalidProblemError
+from planner.errors import InvalidProblemError
 from planner.patterns import PATTERN_TABLE
 from planner.patterns.base import (
     Array,
@@ -44,6 +44,7 @@ from planner.progress import Tracker
 from planner.repair import Router, repair_plan
 from planner.result import PlanResult
 from planner.spec import PATTERNS, ProblemSpec
+from planner.starts import given_starts
 from planner.zones import any_contains
 
 
@@ -201,13 +202,10 @@ def plan_pattern(
         raise InvalidProblemError(f"unknown pattern {name!r}; expected one of {', '.join(PATTERNS)}")
     routers = {} if routers is None else routers
     area = searchable_area(problem)
-    if starts is None and problem.spec.starts is not None:
-        starts = problem.spec.starts
+    given = given_starts(problem, starts)
     refs: list[dict[str, object]]
-    if starts is not None:
-        st = np.asarray(starts, dtype=np.float64).reshape(-1, 2)
-        if st.shape[0] != problem.n_robots:
-            raise InfeasibleTeamError(f"starts has {st.shape[0]} points, the team has {problem.n_robots} robots")
+    if given is not None:
+        st = given
         refs = [{"kind": "fixed"} for _ in range(problem.n_robots)]
         how = f"IAMSAR {name.replace('_', ' ')} pattern from the given starts"
     else:

@@ -168,3 +168,15 @@ def test_the_capacity_bound_is_above_every_plan_and_exact_on_a_flat_map() -> Non
     area = swept_area(flat)
     np.testing.assert_allclose(capacity_bound(flat), np.minimum(1.0, area), rtol=1e-12)
     assert area[1] == pytest.approx(2 * sweep_width_m(flat, 0) * flat.types[0].step)
+
+
+def test_the_baselines_refuse_starts_that_are_not_one_per_robot() -> None:
+    from planner.errors import InfeasibleTeamError
+    from planner.lawnmower import plan_lawnmower
+
+    problem = build_problem(ProblemSpec.model_validate(small_problem()))
+    three = [[0.1, 0.1], [0.2, 0.2], [0.3, 0.3]]
+    with pytest.raises(InfeasibleTeamError, match="starts has 3 points, the team has 2 robots"):
+        plan_pattern(problem, "parallel_track", three)
+    with pytest.raises(InfeasibleTeamError, match="starts has 3 points, the team has 2 robots"):
+        plan_lawnmower(problem, three)

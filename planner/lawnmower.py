@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -170,18 +170,27 @@ def sweep_paths(
     """
     starts = np.asarray(starts, dtype=np.float64).reshape(-1, 2)
     box = mass_box(problem.grid, problem.basis.width, problem.basis.height, mass)
-    options = ["x", "y"] if orientation == "auto" else [orientation]
-    best: tuple[float, list[Array]] | None = None
-    for o in options:
-        patterns = _layout(problem, robots, starts, o == "x", box)
-        paths = [_robot_path(problem, r, starts[i], patterns[i]) for i, r in enumerate(robots)]
-        if len(options) == 1:
-            return paths
-        j = problem.detection_model().value([(problem.robot_type[r], p) for r, p in zip(robots, paths, strict=True)])
-        if best is None or j < best[0]:
-            best = (j, paths)
-    assert best is not None
-    return best[1]
+
+    def along(along_x: bool) -> list[Array]:
+        patterns = _layout(problem, robots, starts, along_x, box)
+        return [_robot_path(problem, r, starts[i], patterns[i]) for i, r in enumerate(robots)]
+
+    return best_orientation(problem, robots, orientation, along)
+
+
+def best_orientation(
+    problem: Problem, robots: Sequence[int], orientation: str, paths_along: Callable[[bool], list[Array]]
+) -> list[Array]:
+    """The paths ``paths_along(along_x)`` of the given robots for ``orientation`` ``"x"`` (lanes along x) or
+    ``"y"``; for ``"auto"`` those of the two the detection model ranks better (the lower value; x on a tie).
+    """
+    if orientation != "auto":
+        return paths_along(orientation == "x")
+    model = problem.detection_model()
+    return min(
+        (paths_along(True), paths_along(False)),
+        key=lambda paths: model.value([(problem.robot_type[r], p) for r, p in zip(robots, paths, strict=True)]),
+    )
 
 
 def plan_lawnmower(
@@ -324,10 +333,8 @@ def lane_paths(problem: Problem, robots: Sequence[int], starts: Array, *, orient
         for r, t in zip(robots, types, strict=True)
     ]
     rate = np.array([t.step * s for t, s in zip(types, spacing, strict=True)])
-    options = ["x", "y"] if orientation == "auto" else [orientation]
-    best: tuple[float, list[Array]] | None = None
-    for o in options:
-        along_x = o == "x"
+
+    def along(along_x: bool) -> list[Array]:
         la, lb = (h, w) if along_x else (w, h)
         order = sorted(range(len(robots)), key=lambda i: (float(starts[i][1] if along_x else starts[i][0]), i))
         edges = la * np.r_[0.0, np.cumsum(rate[order]) / rate.sum()]
@@ -354,10 +361,6 @@ def lane_paths(problem: Problem, robots: Sequence[int], starts: Array, *, orient
             keep = np.r_[True, np.any(np.abs(np.diff(poly, axis=0)) > 0, axis=1)]
             poly = poly[keep]
             paths[i] = np.repeat(starts[i][None, :], n, axis=0) if len(poly) < 2 else t.motion.follow(poly, n)
-        if len(options) == 1:
-            return paths
-        j = problem.detection_model().value([(problem.robot_type[r], p) for r, p in zip(robots, paths, strict=True)])
-        if best is None or j < best[0]:
-            best = (j, paths)
-    assert best is not None
-    return best[1]
+        return paths
+
+    return best_orientation(problem, robots, orientation, along)

@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner.errors import InvalidProblemError
-from planner.lawnmower import lane_paths, sweep_paths
+from planner.lawnmower import best_by_model, lane_paths, sweep_paths
 from planner.problem import Problem
 from planner.repair import Router, repair_plan
 from planner.starts import RobotStart
@@ -246,16 +246,7 @@ def coverage_paths(
             chord = 2.0 * np.sqrt(np.maximum(t.radius * t.radius - d2, 0.0))
             miss = np.exp((chord / t.step) * math.log1p(-min(t.detection_prob, 1.0 - 1e-12)))
             remaining[j0:j1, i0:i1] *= miss
-    out = []
-    for i, r in enumerate(robots):
-        poly = np.array(route[i])
-        keep = np.r_[True, np.any(np.abs(np.diff(poly, axis=0)) > 0, axis=1)]
-        poly = poly[keep]
-        if len(poly) < 2:
-            out.append(np.repeat(starts[i][None, :], n, axis=0))
-            continue
-        out.append(types[r].motion.follow(poly, n))
-    return out
+    return [types[r].motion.drive(np.array(route[i]), starts[i], n) for i, r in enumerate(robots)]
 
 
 def warm_paths(problem: Problem, robots: Sequence[int], starts: Array) -> list[Array]:
@@ -293,20 +284,9 @@ def tour_or_coverage(problem: Problem, robots: Sequence[int], starts: Array) -> 
     """
     if problem.objective != "detection":
         return tour_paths(problem, robots, starts)
-    return _best_by_model(problem, robots, starts, (tour_paths, coverage_paths, lane_paths))
-
-
-def _best_by_model(problem: Problem, robots: Sequence[int], starts: Array, fns: Sequence[PathFn]) -> list[Array]:
-    """The paths of ``fns`` the detection model ranks best (lowest ``J``)."""
-    model = problem.detection_model()
-    best: tuple[float, list[Array]] | None = None
-    for fn in fns:
-        paths = fn(problem, robots, starts)
-        j = model.value([(problem.robot_type[r], p) for r, p in zip(robots, paths, strict=True)])
-        if best is None or j < best[0]:
-            best = (j, paths)
-    assert best is not None
-    return best[1]
+    return best_by_model(
+        problem, robots, (fn(problem, robots, starts) for fn in (tour_paths, coverage_paths, lane_paths))
+    )
 
 
 PATH_KINDS: dict[str, PathFn] = {"sweep": sweep_paths, "tour": tour_or_coverage, "warm": warm_paths}

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -120,12 +120,7 @@ def _robot_path(problem: Problem, robot: int, start: Array, pattern: Array) -> A
         length += float(np.sum(np.linalg.norm(np.diff(nxt, axis=0), axis=1))) + 1e-12
         forward = not forward
         guard += 1
-    poly = np.concatenate(pieces)
-    keep = np.r_[True, np.any(np.abs(np.diff(poly, axis=0)) > 0, axis=1)]
-    poly = poly[keep]
-    if len(poly) < 2:
-        return np.repeat(start[None, :], n, axis=0)
-    return t.motion.follow(poly, n)
+    return t.motion.drive(np.concatenate(pieces), start, n)
 
 
 def _layout(
@@ -186,9 +181,16 @@ def best_orientation(
     """
     if orientation != "auto":
         return paths_along(orientation == "x")
+    return best_by_model(problem, robots, (paths_along(along_x) for along_x in (True, False)))
+
+
+def best_by_model(problem: Problem, robots: Sequence[int], candidates: Iterable[list[Array]]) -> list[Array]:
+    """Of the candidate path sets (each one ``(T, 2)`` path per robot of ``robots``, team indices, built as
+    they are ranked), the one the detection model ranks best (the lowest value; the first on a tie).
+    """
     model = problem.detection_model()
     return min(
-        (paths_along(True), paths_along(False)),
+        candidates,
         key=lambda paths: model.value([(problem.robot_type[r], p) for r, p in zip(robots, paths, strict=True)]),
     )
 
@@ -358,9 +360,7 @@ def lane_paths(problem: Problem, robots: Sequence[int], starts: Array, *, orient
             poly = np.concatenate([starts[i][None, :], route])
             if float(np.sum(np.linalg.norm(np.diff(poly, axis=0), axis=1))) < 2.0 * (n + 4) * t.step:
                 poly = np.concatenate([poly, poly[::-1][1:]])
-            keep = np.r_[True, np.any(np.abs(np.diff(poly, axis=0)) > 0, axis=1)]
-            poly = poly[keep]
-            paths[i] = np.repeat(starts[i][None, :], n, axis=0) if len(poly) < 2 else t.motion.follow(poly, n)
+            paths[i] = t.motion.drive(poly, starts[i], n)
         return paths
 
     return best_orientation(problem, robots, orientation, along)

@@ -142,6 +142,16 @@ class MotionModel(ABC):
         model's bounds (the lawnmower's and the tour's path follower).
         """
 
+    def drive(self, poly: Array, start: Array, n: int) -> Array:
+        """``n`` samples ``(n, 2)`` following the polyline ``poly`` ``(k, 2)`` with :meth:`follow`, its repeated
+        vertices dropped; ``n`` copies of ``start`` ``(2,)`` when fewer than two distinct vertices are left.
+        """
+        keep = np.r_[True, np.any(np.abs(np.diff(poly, axis=0)) > 0, axis=1)]
+        poly = poly[keep]
+        if len(poly) < 2:
+            return np.repeat(np.asarray(start, dtype=np.float64).reshape(1, 2), n, axis=0)
+        return self.follow(poly, n)
+
     def violations(self, xy: Array, tol: float) -> list[str]:
         """Which motion bounds a finished path ``(T, 2)`` breaks, as phrases ("exceeds its speed", ...).
 

@@ -107,13 +107,7 @@ def drive(problem: Problem, robot: int, start: Array, poly: Array, router: Route
         length += float(np.sum(np.hypot(*np.diff(nxt, axis=0).T))) + 1e-12
         forward = not forward
         guard += 1
-    full = np.concatenate(pieces)
-    keep = np.r_[True, np.any(np.abs(np.diff(full, axis=0)) > 0, axis=1)]
-    full = full[keep]
-    if len(full) < 2:
-        return np.repeat(start[None], n, axis=0)
-    out: Array = t.motion.follow(full, n)
-    return out
+    return t.motion.drive(np.concatenate(pieces), start, n)
 
 
 def pattern_context(problem: Problem, type_index: int, starts: Array, area: SearchArea | None = None) -> PatternContext:

@@ -13,22 +13,22 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import sys
 import time
 from pathlib import Path
 from typing import Any
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from report import Section
+
 from planner import ProblemSpec, evaluate_plan, plan_spec
 from planner.altitude import with_altitudes
 
-LINES: list[str] = []
-TARGETS: list[str] = []
-
-
-def emit(line: str = "") -> None:
-    print(line, flush=True)
-    LINES.append(line)
+SECTION = Section()
+LINES, TARGETS = SECTION.lines, SECTION.targets
+emit = SECTION.emit
 
 
 def case_doc(

@@ -36,11 +36,12 @@ import shapely
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from detection_problems import lahaina_doc
+from report import Section
 
 from planner import PlanResult, ProblemSpec, build_problem, evaluate_plan, plan
 
-LINES: list[str] = []
-TARGETS: list[str] = []
+SECTION = Section(inline_targets=False)
+emit, target, table = SECTION.emit, SECTION.target, SECTION.table
 
 FIRE = [
     [350.0, 900.0],
@@ -66,25 +67,6 @@ DEBRIS = [
 ]
 DEBRIS_HOLE = [[1300.0, 300.0], [1360.0, 300.0], [1360.0, 360.0], [1300.0, 360.0]]
 TOLERANCE_M = 0.5
-
-
-def emit(line: str = "") -> None:
-    print(line, flush=True)
-    LINES.append(line)
-
-
-def target(name: str, ok: bool, detail: str) -> None:
-    line = f"- {name}: **{'met' if ok else 'MISSED'}** ({detail})"
-    TARGETS.append(line)  # written once, in the summary above the tables
-    print(line, flush=True)
-
-
-def table(headers: list[str], rows: list[list[Any]]) -> None:
-    emit("| " + " | ".join(headers) + " |")
-    emit("|" + "|".join("---" for _ in headers) + "|")
-    for r in rows:
-        emit("| " + " | ".join(str(c) for c in r) + " |")
-    emit()
 
 
 def nogo_doc(zones: bool, **over: Any) -> dict[str, Any]:
@@ -208,17 +190,14 @@ def main() -> int:
         f"{wall_z:.1f} s vs {wall_n:.1f} s, {wall_z / wall_n:.2f} x",
     )
     target("the plan with zones is accepted (success)", res_z.success, res_z.message[:200])
-    body = "\n".join(LINES)
-    summary = "## Targets (issue 12, planner side)\n\n" + "\n".join(TARGETS) + "\n\n"
+    text = SECTION.body("## Targets (issue 12, planner side)")
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(summary + body + "\n")
+        args.out.write_text(text + "\n")
     if not args.no_doc:
         from report import write_section
 
-        write_section(
-            "nogo", "## No-go zones, return to base (planner)\n\n" + summary + body, command="make bench-nogo"
-        )
+        write_section("nogo", "## No-go zones, return to base (planner)\n\n" + text, command="make bench-nogo")
     return 0
 
 

@@ -24,34 +24,16 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from detection_problems import lahaina_doc, synthetic_doc
+from report import Section
 
 from planner import ProblemSpec, build_problem, evaluate_plan, plan
 from planner.evaluate import Evaluation
 from planner.patterns.plan import plan_pattern
 from planner.spec import PATTERNS
 
-LINES: list[str] = []
-TARGETS: list[str] = []
+SECTION = Section()
+emit, target, table = SECTION.emit, SECTION.target, SECTION.table
 FRACTIONS = (0.25, 0.5, 0.75, 1.0)
-
-
-def emit(line: str = "") -> None:
-    print(line, flush=True)
-    LINES.append(line)
-
-
-def target(name: str, ok: bool, detail: str) -> None:
-    line = f"- {name}: **{'met' if ok else 'MISSED'}** ({detail})"
-    TARGETS.append(line)
-    emit(line)
-
-
-def table(headers: list[str], rows: list[list[Any]]) -> None:
-    emit("| " + " | ".join(headers) + " |")
-    emit("|" + "|".join("---" for _ in headers) + "|")
-    for r in rows:
-        emit("| " + " | ".join(str(c) for c in r) + " |")
-    emit()
 
 
 def pos_at(ev: Evaluation, fraction: float) -> float:
@@ -147,8 +129,7 @@ def main() -> int:
     if not only or "synthetic" in only:
         bench_synthetic(args.maps)
     emit(f"Total wall time: {time.perf_counter() - t0:.0f} s")
-    summary = "### Targets (issue 21, patterns)\n\n" + "\n".join(TARGETS) + "\n\n"
-    body = summary + "\n".join(LINES)
+    body = SECTION.body("### Targets (issue 21, patterns)")
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(body + "\n")

@@ -30,6 +30,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from baseline_sketch import sketch_plan
 from detection_problems import lahaina_doc, synthetic_doc
+from report import Section
 
 from planner import (
     Basis,
@@ -45,28 +46,8 @@ from planner.basis import DirectPoints, NufftPoints
 ROOT = Path(__file__).resolve().parents[1]
 REF = json.loads((ROOT / "examples" / "ref-gmm3.json").read_text())
 CANDS = REF["team"][0]["start_candidates"]
-LINES: list[str] = []
-TARGETS: list[str] = []
-
-
-def target(name: str, ok: bool, detail: str) -> None:
-    """Record a target's verdict (printed with the tables and summarised at the top of the section)."""
-    line = f"- {name}: **{'met' if ok else 'MISSED'}** ({detail})"
-    TARGETS.append(line)
-    emit(line)
-
-
-def emit(line: str = "") -> None:
-    print(line, flush=True)
-    LINES.append(line)
-
-
-def table(headers: list[str], rows: list[list[Any]]) -> None:
-    emit("| " + " | ".join(headers) + " |")
-    emit("|" + "|".join("---" for _ in headers) + "|")
-    for r in rows:
-        emit("| " + " | ".join(str(c) for c in r) + " |")
-    emit()
+SECTION = Section()
+emit, target, table = SECTION.emit, SECTION.target, SECTION.table
 
 
 def ref_doc(**over: Any) -> dict[str, Any]:
@@ -720,15 +701,14 @@ def main() -> int:
         plot_pos(ROOT / "docs" / "planner_pos.png")
         emit()
         emit("![POS(t) per method](planner_pos.png)")
-    body = "\n".join(LINES)
-    summary = "## Targets (issue 11 and earlier)\n\n" + "\n".join(TARGETS) + "\n\n" if TARGETS else ""
+    text = SECTION.body("## Targets (issue 11 and earlier)")
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(summary + body + "\n")
+        args.out.write_text(text + "\n")
     if not args.quick and not only:
         from report import write_section
 
-        write_section("planner", "## Planner\n\n" + summary + body, command="make bench-planner")
+        write_section("planner", "## Planner\n\n" + text, command="make bench-planner")
     return 0
 
 

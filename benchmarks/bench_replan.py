@@ -36,36 +36,18 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from detection_problems import lahaina_doc
+from report import Section
 
 from planner import ProblemSpec, build_problem, evaluate_plan, plan
 from planner.result import PlanResult, Trajectory
 from planner.zones import ZoneGeometry
 
-LINES: list[str] = []
-TARGETS: list[str] = []
+SECTION = Section()
+emit, target, table = SECTION.emit, SECTION.target, SECTION.table
 LOST = ("uav", 0)
 """The robot that is out after the first 300 s (type, index)."""
 DISC_DIAMETER_M = 200.0
 GAINS: dict[str, float] = {}
-
-
-def emit(line: str = "") -> None:
-    print(line, flush=True)
-    LINES.append(line)
-
-
-def target(name: str, ok: bool, detail: str) -> None:
-    line = f"- {name}: **{'met' if ok else 'MISSED'}** ({detail})"
-    TARGETS.append(line)
-    emit(line)
-
-
-def table(headers: list[str], rows: list[list[Any]]) -> None:
-    emit("| " + " | ".join(headers) + " |")
-    emit("|" + "|".join("---" for _ in headers) + "|")
-    for r in rows:
-        emit("| " + " | ".join(str(c) for c in r) + " |")
-    emit()
 
 
 def timed_plan(spec: ProblemSpec) -> tuple[PlanResult, float]:
@@ -288,15 +270,14 @@ def main() -> int:
     bench_second_sortie(args.quick)
     bench_mid_mission(args.quick)
     emit(f"Total benchmark wall time: {time.perf_counter() - t0:.0f} s")
-    body = "\n".join(LINES)
-    summary = "### Targets (issue 24)\n\n" + "\n".join(TARGETS) + "\n\n"
+    text = SECTION.body("### Targets (issue 24)")
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(summary + body + "\n")
+        args.out.write_text(text + "\n")
     if not args.quick:
         from report import write_section
 
-        write_section("replan", "## Search loop: re-planning\n\n" + summary + body, command="make bench-replan")
+        write_section("replan", "## Search loop: re-planning\n\n" + text, command="make bench-replan")
     return 0
 
 

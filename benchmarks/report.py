@@ -4,8 +4,11 @@ Each benchmark owns the text between ``<!-- BEGIN name -->`` and ``<!-- END name
 replaces that section only, so the file always holds the latest run of every benchmark, each headed by the
 command that made it, the date and the machine.
 
-    from report import write_section
-    write_section("planner", markdown, command="make bench-planner")
+    from report import Section, write_section
+    out = Section()
+    out.table(["case", "value"], [["a", 1.0]])
+    out.target("value at most 2", 1.0 <= 2.0, "1.0")
+    write_section("planner", out.body("Targets"), command="make bench-planner")
 """
 
 from __future__ import annotations
@@ -14,7 +17,9 @@ import datetime as _dt
 import os
 import platform
 import re
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "benchmarks.md"
 HEADER = (
@@ -23,6 +28,49 @@ HEADER = (
     "it). Numbers are from one shared 2-core machine: compare the ratios measured side by side within a\n"
     "section, not absolute times across sections.\n"
 )
+
+
+class Section:
+    """The text of one benchmark's section as it runs: its lines (printed as they come) and target verdicts.
+
+    Parameters
+    ----------
+    inline_targets
+        Also print each verdict where it is reached, among the lines (True), or only list them in the
+        summary at the top of :meth:`body` (False; still printed to the terminal).
+    """
+
+    def __init__(self, *, inline_targets: bool = True) -> None:
+        self.lines: list[str] = []
+        self.targets: list[str] = []
+        self._inline = inline_targets
+
+    def emit(self, line: str = "") -> None:
+        """Print ``line`` and keep it for the section."""
+        print(line, flush=True)
+        self.lines.append(line)
+
+    def target(self, name: str, ok: bool, detail: str) -> None:
+        """Record a target's verdict: ``- name: **met** (detail)`` or ``**MISSED**``."""
+        line = f"- {name}: **{'met' if ok else 'MISSED'}** ({detail})"
+        self.targets.append(line)
+        if self._inline:
+            self.emit(line)
+        else:
+            print(line, flush=True)
+
+    def table(self, headers: Sequence[str], rows: Sequence[Sequence[Any]]) -> None:
+        """Emit a Markdown table (cells by ``str``) and a blank line after it."""
+        self.emit("| " + " | ".join(headers) + " |")
+        self.emit("|" + "|".join("---" for _ in headers) + "|")
+        for r in rows:
+            self.emit("| " + " | ".join(str(c) for c in r) + " |")
+        self.emit()
+
+    def body(self, heading: str | None = None) -> str:
+        """The section's Markdown: ``heading`` and the verdicts first (when there are any), then the lines."""
+        summary = f"{heading}\n\n" + "\n".join(self.targets) + "\n\n" if heading and self.targets else ""
+        return summary + "\n".join(self.lines)
 
 
 def machine() -> str:

@@ -242,6 +242,79 @@ def _coverage(problem: Problem, result: PlanResult, T: int) -> Array:
     return out
 
 
+@dataclass
+class DetectionLaw:
+    """First-detection figures of a plan on weighted points (:func:`first_detection`).
+
+    Attributes
+    ----------
+    pos : (T,) array
+        Weighted share of the points detected by each sample (0..1, non-decreasing).
+    time_to_detect_s : float
+        Expected time to the first detection, undetected weight counted at the horizon (seconds).
+    detection_prob : float
+        Weighted share detected by the horizon.
+    first_by_robot : (n_robots,) array
+        Weighted share whose first detection is by each robot (team order).
+    """
+
+    pos: Array
+    time_to_detect_s: float
+    detection_prob: float
+    first_by_robot: Array
+
+
+def first_detection(problem: Problem, result: PlanResult, points: Array, weights: Array) -> DetectionLaw:
+    """The evaluator's detection law on ``points`` ``(n, 2)`` weighted by ``weights`` ``(n,)`` (summing to 1).
+
+    A point inside a robot's disc (its type's ``radius``) at an active sample is detected there with the
+    type's ``detection_prob``, independently of every other sample; launch delays shift a robot's samples
+    and samples after the horizon do not count (the module docstring). :func:`evaluate_plan` calls it with
+    random targets of equal weight, :func:`planner.exact.grid_detection` with the map's cells and masses.
+    """
+    T = problem.horizon_steps
+    times = np.arange(T, dtype=np.float64) * problem.dt
+    horizon = float(times[-1]) if T else 0.0
+    ttree = cKDTree(points)
+    ev_target: list[Array] = []
+    ev_time: list[Array] = []
+    ev_prob: list[Array] = []
+    ev_robot: list[Array] = []
+    for tr in result.trajectories:
+        t = problem.types[problem.robot_type[tr.robot]]
+        shift = _shift(problem, tr)
+        active = tr.active_positions[: max(0, T - shift)]
+        thits = ttree.query_ball_point(active, t.radius) if len(active) else []
+        lens = np.fromiter((len(h) for h in thits), dtype=np.int64, count=len(thits))
+        total = int(lens.sum())
+        if total:
+            ev_target.append(np.concatenate([np.asarray(h, dtype=np.int64) for h in thits if h]))
+            ev_time.append(np.repeat(np.arange(len(thits)) + shift, lens))
+            ev_prob.append(np.full(total, t.detection_prob))
+            ev_robot.append(np.full(total, tr.robot, dtype=np.int64))
+    n_robots = len(result.trajectories)
+    if not ev_target:
+        return DetectionLaw(np.zeros(T), horizon, 0.0, np.zeros(n_robots))
+    tg = np.concatenate(ev_target)
+    tt = np.concatenate(ev_time)
+    tp = np.concatenate(ev_prob)
+    tr_ = np.concatenate(ev_robot)
+    order = np.lexsort((tr_, tt, tg))
+    tg, tt, tp, tr_ = tg[order], tt[order], tp[order], tr_[order]
+    log_miss = np.log1p(-np.minimum(tp, 1 - 1e-15))
+    csum = np.cumsum(log_miss)
+    starts = np.r_[0, np.flatnonzero(np.diff(tg)) + 1]
+    group_base = np.repeat(np.r_[0.0, csum][starts], np.diff(np.r_[starts, len(tg)]))
+    before = np.r_[0.0, csum[:-1]] - group_base  # log P(no detection before this event), same point
+    p_here = np.exp(before) * tp * weights[tg]
+    pos = np.minimum(np.cumsum(np.bincount(tt, weights=p_here, minlength=T)[:T]), 1.0)
+    e_time = float(p_here @ times[tt])
+    detection = float(p_here.sum())
+    expected = e_time + (float(np.sum(weights)) - detection) * horizon
+    first: Array = np.bincount(tr_, weights=p_here, minlength=n_robots).astype(np.float64)
+    return DetectionLaw(pos, expected, detection, first)
+
+
 def evaluate_plan(
     problem: Problem | ProblemSpec, result: PlanResult, n_targets: int = 10_000, seed: int = 0
 ) -> Evaluation:
@@ -267,46 +340,8 @@ def evaluate_plan(
     if not result.trajectories:
         return Evaluation(times, np.zeros(T), np.zeros(T), horizon, 0.0, 0, seed)
     targets = draw_targets(problem, n_targets, seed)
-    ttree = cKDTree(targets)
-    ev_target: list[Array] = []
-    ev_time: list[Array] = []
-    ev_prob: list[Array] = []
-    ev_robot: list[Array] = []
-    for tr in result.trajectories:
-        t = problem.types[problem.robot_type[tr.robot]]
-        shift = _shift(problem, tr)
-        active = tr.active_positions[: max(0, T - shift)]
-        thits = ttree.query_ball_point(active, t.radius) if len(active) else []
-        lens = np.fromiter((len(h) for h in thits), dtype=np.int64, count=len(thits))
-        total = int(lens.sum())
-        if total:
-            ev_target.append(np.concatenate([np.asarray(h, dtype=np.int64) for h in thits if h]))
-            ev_time.append(np.repeat(np.arange(len(thits)) + shift, lens))
-            ev_prob.append(np.full(total, t.detection_prob))
-            ev_robot.append(np.full(total, tr.robot, dtype=np.int64))
-    pos = np.zeros(T)
-    expected = horizon
-    p_first_by_robot = np.zeros(len(result.trajectories))
-    detection = 0.0
-    if ev_target:
-        tg = np.concatenate(ev_target)
-        tt = np.concatenate(ev_time)
-        tp = np.concatenate(ev_prob)
-        tr_ = np.concatenate(ev_robot)
-        order = np.lexsort((tr_, tt, tg))
-        tg, tt, tp, tr_ = tg[order], tt[order], tp[order], tr_[order]
-        log_miss = np.log1p(-np.minimum(tp, 1 - 1e-15))
-        csum = np.cumsum(log_miss)
-        starts = np.r_[0, np.flatnonzero(np.diff(tg)) + 1]
-        group_base = np.repeat(np.r_[0.0, csum][starts], np.diff(np.r_[starts, len(tg)]))
-        before = np.r_[0.0, csum[:-1]] - group_base  # log P(no detection before this event), same target
-        p_here = np.exp(before) * tp
-        pos = np.minimum(np.cumsum(np.bincount(tt, weights=p_here, minlength=T)[:T]) / n_targets, 1.0)
-        e_time = np.bincount(tg, weights=p_here * times[tt], minlength=n_targets)
-        p_det = np.bincount(tg, weights=p_here, minlength=n_targets)
-        expected = float(np.mean(e_time + (1 - p_det) * horizon))
-        detection = float(np.mean(p_det))
-        p_first_by_robot = np.bincount(tr_, weights=p_here, minlength=len(result.trajectories)) / n_targets
+    law = first_detection(problem, result, targets, np.full(n_targets, 1.0 / n_targets))
+    pos, expected, detection, p_first_by_robot = law.pos, law.time_to_detect_s, law.detection_prob, law.first_by_robot
     robots = []
     for tr in result.trajectories:
         t = problem.types[problem.robot_type[tr.robot]]

@@ -282,6 +282,11 @@ def _run_multi_optimized(runner: Runner, work: Work) -> tuple[list[Solution], st
     return best, f"{how} ({runner.screened} assignments screened)"
 
 
+FLOOR_METHODS = ("single_optimized", "multi_optimized")
+"""The methods whose detection plans get the exact-law floor (:mod:`planner.exact`): the optimised ones; the
+baselines (``fixed``, ``single_random``, ``multi_random``) are planned as before."""
+
+
 SCREEN_SHARE = 0.35
 """Share of ``time_budget_s`` (times the processes) that ``multi_optimized``'s screening is sized to take
 (:func:`sized_screen_budget`)."""
@@ -505,45 +510,81 @@ def plan(
     status = "time_limit" if runner.timed_out else ("max_iterations" if runner.hit_limit else "converged")
     wall = time.perf_counter() - t_start
     timings["total_s"] = wall
-    result = make_result(
-        problem,
-        method=method,
-        planner=planner_mode,
-        positions=paths,
-        starts=np.array([pos[robot][1] for robot in robots]),
-        refs=[refs[robot] for robot in robots],
-        how=how,
-        iterations=tracker.iterations,
-        wall_s=wall,
-        timings=timings,
-        screened=runner.screened,
-        status=status,
-        problems=problems,
-        info={
-            "work": {
-                "stages": dict(tracker.stages),
-                "planned": tracker.total,
-                "overflow": tracker.overflow,
-                "shortfall": tracker.shortfall,
-                "resized": tracker.resized,
+    final_starts = np.array([pos[robot][1] for robot in robots])
+
+    def package(paths: list[NDArray[np.float64]], how: str, repaired: list[str]) -> PlanResult:
+        return make_result(
+            problem,
+            method=method,
+            positions=paths,
+            how=how,
+            planner=planner_mode,
+            starts=final_starts,
+            refs=[refs[robot] for robot in robots],
+            iterations=tracker.iterations,
+            wall_s=wall,
+            timings=timings,
+            screened=runner.screened,
+            status=status,
+            problems=problems,
+            info={
+                "work": {
+                    "stages": dict(tracker.stages),
+                    "planned": tracker.total,
+                    "overflow": tracker.overflow,
+                    "shortfall": tracker.shortfall,
+                    "resized": tracker.resized,
+                },
+                "initial_paths": [sol.initial for sol in sols],
+                "repaired": list(repaired),
+                "estimate_s": tracker.estimate.seconds if tracker.estimate is not None else None,
+                "processes": runner.processes,
+                "screen_budget": options.screen_budget,
+                "cpu_s": {  # this process's, and its executor's processes' (their busiest per map: "critical")
+                    "own": time.process_time() - cpu_start,
+                    "workers": runner.map_cpu_s,
+                    "critical": runner.critical_cpu_s,
+                },
             },
-            "initial_paths": [sol.initial for sol in sols],
-            "repaired": repaired,
-            "estimate_s": tracker.estimate.seconds if tracker.estimate is not None else None,
-            "processes": runner.processes,
-            "screen_budget": options.screen_budget,
-            "cpu_s": {  # this process's, and its executor's processes' (their busiest per map: "critical")
-                "own": time.process_time() - cpu_start,
-                "workers": runner.map_cpu_s,
-                "critical": runner.critical_cpu_s,
-            },
-        },
-    )
+        )
+
+    result = package(paths, how, repaired)
+    if problem.objective == "detection" and method in FLOOR_METHODS:
+        t_floor = time.perf_counter()
+        result = _exact_floor(problem, result, final_starts, how, package, runner)
+        result.timings["floor_s"] = time.perf_counter() - t_floor
+        result.wall_s = result.timings["total_s"] = time.perf_counter() - t_start
     tracker.done = tracker.total
     tracker.best = result.objective_value
     with contextlib.suppress(StopIteration):  # a stop asked for after the work is done changes nothing
         tracker.report("done", f"done: {problem.objective} objective {result.objective_value:.4e}", force=True)
     return result
+
+
+def _exact_floor(
+    problem: Problem,
+    result: PlanResult,
+    starts: NDArray[np.float64],
+    how: str,
+    package: Callable[[list[NDArray[np.float64]], str, list[str]], PlanResult],
+    runner: Runner,
+) -> PlanResult:
+    """The optimised plan or an unoptimised initial path from its starts, whichever the exact detection law
+    on the map's cells ranks best (:mod:`planner.exact`); ``info["floor"]`` holds every candidate's figures.
+    """
+    from planner.exact import floor_candidates, pick_by_exact_law
+
+    def build(paths: list[NDArray[np.float64]]) -> PlanResult:
+        fixed, repaired = repair_plan(problem, paths, routers=runner.routers)
+        note = "; paths: the unoptimised initial path the exact detection law ranks above the optimised plan"
+        return package(fixed, how + note, repaired)
+
+    pick = pick_by_exact_law(problem, [("optimised", result), *floor_candidates(problem, starts, build)])
+    chosen = pick.result
+    if chosen is not result:
+        chosen.info["initial_paths"] = [pick.kept]
+    chosen.info["floor"] = {"kept": pick.kept, "candidates": pick.scores}
+    return chosen
 
 
 def _plan_pattern(

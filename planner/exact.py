@@ -93,6 +93,11 @@ def floor_candidates(
     from planner.initial_paths import PathFn, coverage_paths, tour_paths
     from planner.lawnmower import lane_paths, sweep_paths
 
-    makers: dict[str, PathFn] = {"coverage": coverage_paths, "tour": tour_paths, "lane": lane_paths, "sweep": sweep_paths}
+    makers: dict[str, PathFn] = {
+        "coverage": coverage_paths,
+        "tour": tour_paths,
+        "lane": lane_paths,
+        "sweep": sweep_paths,
+    }
     robots = list(range(problem.n_robots))
     return [(kind, build(list(makers[kind](problem, robots, starts)))) for kind in FLOOR_KINDS]

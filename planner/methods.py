@@ -551,9 +551,12 @@ def plan(
     result = package(paths, how, repaired)
     if problem.objective == "detection" and method in FLOOR_METHODS:
         t_floor = time.perf_counter()
-        result = _exact_floor(problem, result, final_starts, how, package, runner)
-        result.timings["floor_s"] = time.perf_counter() - t_floor
-        result.wall_s = result.timings["total_s"] = time.perf_counter() - t_start
+        if runner.deadline is not None and t_floor > runner.deadline:  # the floor would run past the budget
+            result.info["floor"] = {"kept": "optimised", "skipped": "the time budget was spent"}
+        else:
+            result = _exact_floor(problem, result, final_starts, how, package, runner)
+            result.timings["floor_s"] = time.perf_counter() - t_floor
+            result.wall_s = result.timings["total_s"] = time.perf_counter() - t_start
     tracker.done = tracker.total
     tracker.best = result.objective_value
     with contextlib.suppress(StopIteration):  # a stop asked for after the work is done changes nothing

@@ -94,3 +94,13 @@ def test_among_candidates_detecting_about_as_much_the_earlier_finds_decide() -> 
     assert lf.time_to_detect_s < ls.time_to_detect_s
     assert pick_by_exact_law(problem, [("optimised", slow), ("coverage", fast)]).kept == "coverage"
     assert pick_by_exact_law(problem, [("optimised", fast), ("coverage", slow)]).kept == "optimised"
+
+
+def test_a_run_out_of_time_skips_the_floor_and_says_so() -> None:
+    doc = small_problem(objective="detection", horizon_steps=60)
+    doc["team"][0]["sensor"] = {"model": "gaussian", "sigma": 0.04, "detection_prob": 0.6}
+    doc["options"] = {"time_budget_s": 0.01}
+    result = plan(build_problem(ProblemSpec.model_validate(doc)))
+    assert result.status == "time_limit"
+    assert result.info["floor"] == {"kept": "optimised", "skipped": "the time budget was spent"}
+    assert "floor_s" not in result.timings

@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner.evaluate import DetectionLaw, first_detection
+from planner.geometry import cell_centres
 from planner.problem import Problem
 from planner.result import PlanResult
 
@@ -38,9 +39,7 @@ FLOOR_KINDS = ("coverage", "tour", "lane", "sweep")
 def grid_cells(problem: Problem) -> tuple[Array, Array]:
     """Centres ``(C, 2)`` (domain units) and masses ``(C,)`` (summing to 1) of the map's cells with mass."""
     g = np.asarray(problem.grid, dtype=np.float64)
-    ny, nx = g.shape
-    xs = (np.arange(nx) + 0.5) * (problem.basis.width / nx)
-    ys = (np.arange(ny) + 0.5) * (problem.basis.height / ny)
+    xs, ys = cell_centres(problem.basis.width, problem.basis.height, g.shape)
     X, Y = np.meshgrid(xs, ys)
     mass = g.ravel() / g.sum()
     keep = mass > 0

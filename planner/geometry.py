@@ -1,4 +1,5 @@
-"""Small planar geometry for start regions: triangulation, containment, sampling, nearest points.
+"""Small planar geometry: a map grid's cell centres; for start regions, triangulation, containment, sampling,
+nearest points.
 
 Polygons are ``(V, 2)`` arrays of vertices in domain units, simple (no self-intersections), no holes;
 either orientation. ``geo`` hands the planner such polygons (it splits anything more complex).
@@ -12,6 +13,16 @@ from numpy.typing import NDArray
 from planner.errors import InvalidProblemError
 
 Array = NDArray[np.float64]
+
+
+def cell_centres(width: float, height: float, shape: tuple[int, ...]) -> tuple[Array, Array]:
+    """The cell centres of a ``(ny, nx)`` grid laid over ``width x height`` (domain units): ``xs (nx,)`` along x
+    and ``ys (ny,)`` along y, row ``j`` of the grid at ``ys[j]``, column ``i`` at ``xs[i]``.
+    """
+    ny, nx = shape[0], shape[1]
+    xs = (np.arange(nx, dtype=np.float64) + 0.5) * (width / nx)
+    ys = (np.arange(ny, dtype=np.float64) + 0.5) * (height / ny)
+    return xs, ys
 
 
 def signed_area(poly: Array) -> float:

@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner.errors import InvalidProblemError
+from planner.geometry import cell_centres
 from planner.lawnmower import best_by_model, lane_paths, sweep_paths
 from planner.problem import Problem
 from planner.repair import Router, repair_plan
@@ -52,8 +53,7 @@ def tour_paths(problem: Problem, robots: Sequence[int], starts: Array, *, n_peak
     g = np.asarray(problem.grid, dtype=np.float64)
     ny, nx = g.shape
     cw, ch = w / nx, h / ny
-    xs = (np.arange(nx) + 0.5) * cw
-    ys = (np.arange(ny) + 0.5) * ch
+    xs, ys = cell_centres(w, h, g.shape)
     remaining = g / g.sum()
     order = sorted(
         range(len(robots)),
@@ -153,8 +153,7 @@ def coverage_paths(
     g = np.asarray(problem.grid, dtype=np.float64)
     ny, nx = g.shape
     cw, ch = w / nx, h / ny
-    xs = (np.arange(nx) + 0.5) * cw
-    ys = (np.arange(ny) + 0.5) * ch
+    xs, ys = cell_centres(w, h, g.shape)
     remaining = g / g.sum()
     n = problem.horizon_steps
     types = {r: problem.types[problem.robot_type[r]] for r in robots}

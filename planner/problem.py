@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 from planner.basis import Basis, auto_n_coefficients
 from planner.detection import DetectionModel, SensorKernel
 from planner.errors import InfeasibleTeamError, InvalidProblemError, ZoneInfeasibleError
-from planner.geometry import contains, nearest_point_in, subdivide, triangle_areas, triangulate
+from planner.geometry import cell_centres, contains, nearest_point_in, subdivide, triangle_areas, triangulate
 from planner.motion import MotionModel, motion_of
 from planner.searched import SearchedUpdate
 from planner.sensors import pass_sweep_width
@@ -377,9 +377,7 @@ def build_problem(spec: ProblemSpec) -> Problem:
         grid = np.where(inside, 0.0, grid)
         grid = grid / grid.sum()
     phi = basis.map_coefficients(grid)
-    ny, nx = grid.shape
-    xs = (np.arange(nx) + 0.5) * (w / nx)
-    ys = (np.arange(ny) + 0.5) * (h / ny)
+    xs, ys = cell_centres(w, h, grid.shape)
     centre = np.array([float(grid.sum(axis=0) @ xs), float(grid.sum(axis=1) @ ys)])
     types: list[AgentTypeModel] = []
     robot_type: list[int] = []

@@ -20,6 +20,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.ndimage import distance_transform_edt
 
+from planner.geometry import cell_centres
+
 Array = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
@@ -271,8 +273,7 @@ def rasterize(
                 i = np.clip((p[:, 0] / cw).astype(int), 0, nx - 1)
                 j = np.clip((p[:, 1] / ch).astype(int), 0, ny - 1)
                 mask[j, i] = True
-    xs = (np.arange(nx) + 0.5) * (width / nx)
-    ys = (np.arange(ny) + 0.5) * (height / ny)
+    xs, ys = cell_centres(width, height, (ny, nx))
     for z in zones:
         a, b = z.a, z.b
         j0 = max(0, int(np.searchsorted(ys, z.lo[1])))

@@ -346,11 +346,14 @@ def plan_scene(
     progress: Progress | None = None,
     created: str | None = None,
     mosaic: str | Path | None = None,
+    deadline: float | None = None,
 ) -> SitePlan:
     """Plan a built scene, then (unless the plan failed) its metrics and layers: :data:`SCENE_DONE` -> 0.96.
 
     ``spec`` is the scene's problem when the caller has built it already (:func:`site_problem`); ``created``
-    the plan's ISO 8601 time (default now, UTC); ``mosaic`` the orthomosaic's path (the briefing's map).
+    the plan's ISO 8601 time (default now, UTC); ``mosaic`` the orthomosaic's path (the briefing's map);
+    ``deadline`` the ``time.monotonic()`` seconds by which the baselines should be done (those that do not
+    fit are left out and named in the metrics' ``cut``: :func:`planner.report.plan_metrics`).
 
     Raises
     ------
@@ -388,6 +391,7 @@ def plan_scene(
             result,
             single_random=request.baseline,
             callback=p.planner_callback(hi, METRICS_DONE, "planning the baseline (single_random)"),
+            deadline=deadline,
         )
     except StopIteration:
         p.check()

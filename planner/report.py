@@ -30,6 +30,7 @@ the table a person reads (the map viewer, ``ergosar plot``); :func:`summary_line
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -39,12 +40,17 @@ from planner.methods import plan_spec
 from planner.patterns.plan import best_pattern
 from planner.problem import Problem, build_problem, sweep_width
 from planner.result import PlanProgress, PlanResult
-from planner.spec import ProblemSpec, sensor_footprint_of, with_altitudes
+from planner.spec import PATTERNS, ProblemSpec, sensor_footprint_of, with_altitudes
 
 BASELINE_MAX_ITERATIONS = 100
 """Cap on the finest-level L-BFGS iterations of the ``single_random`` baseline (it is for comparison)."""
 BASELINE_TIME_BUDGET_S = 30.0
 """Wall-clock cap of the ``single_random`` baseline (seconds)."""
+BASELINE_MIN_LEFT_S = 2.0
+"""Fewest seconds left before :func:`plan_metrics`'s deadline to plan the ``single_random`` baseline."""
+BASELINE_LEFT_SHARE = 0.5
+"""Largest share of the seconds left before :func:`plan_metrics`'s deadline the ``single_random`` baseline's
+budget may take (its penalty raising may run a little past its budget)."""
 N_TARGETS = 10_000
 """Monte-Carlo targets drawn from the map to score a plan (the same draw for the plan and its baselines)."""
 BASELINE_LABELS: dict[str, str] = {
@@ -131,12 +137,15 @@ def _baseline_entry(spec: ProblemSpec, problem: Problem, result: PlanResult) -> 
     return entry
 
 
-def best_pattern_baseline(spec: ProblemSpec, problem: Problem, result: PlanResult) -> dict[str, Any]:
+def best_pattern_baseline(
+    spec: ProblemSpec, problem: Problem, result: PlanResult, deadline: float | None = None
+) -> dict[str, Any]:
     """The ``pattern`` baseline: every IAMSAR pattern from the plan's starts, the one with the lowest expected
     time to detect on the plan's targets (its entry as for the other baselines, ``method`` its name, and
     ``patterns``: each pattern's expected time to detect in seconds, ``None`` for a failed one).
 
-    Patterns are geometry: no optimisation, one evaluation each.
+    Patterns are geometry: no optimisation, one evaluation each. ``deadline`` (``time.monotonic()``
+    seconds): the patterns that would end past it are left out (:func:`planner.patterns.plan.best_pattern`).
     """
     evaluations: dict[int, Evaluation] = {}
 
@@ -145,7 +154,7 @@ def best_pattern_baseline(spec: ProblemSpec, problem: Problem, result: PlanResul
         evaluations[id(res)] = ev
         return float(ev.time_to_detect_s)
 
-    best, scores = best_pattern(problem, result.starts, score)
+    best, scores = best_pattern(problem, result.starts, score, deadline=deadline)
     entry: dict[str, Any] = {"method": best.method, "status": best.status, "wall_s": float(best.wall_s)}
     if best.status == "failed":
         entry["message"] = best.message
@@ -157,9 +166,11 @@ def best_pattern_baseline(spec: ProblemSpec, problem: Problem, result: PlanResul
     return entry
 
 
-def single_random_spec(spec: ProblemSpec) -> ProblemSpec:
-    """The ``single_random`` baseline's problem: objective ``ergodic``, a small budget, no given starts."""
-    budget = BASELINE_TIME_BUDGET_S
+def single_random_spec(spec: ProblemSpec, max_budget_s: float = math.inf) -> ProblemSpec:
+    """The ``single_random`` baseline's problem: objective ``ergodic``, a small budget (at most the plan's and
+    ``max_budget_s`` seconds), no given starts.
+    """
+    budget = min(BASELINE_TIME_BUDGET_S, max_budget_s)
     if spec.options.time_budget_s is not None:
         budget = min(budget, spec.options.time_budget_s)
     options = spec.options.model_copy(
@@ -185,8 +196,9 @@ def plan_metrics(
     *,
     single_random: bool = True,
     callback: Callable[[PlanProgress], None] | None = None,
+    deadline: float | None = None,
 ) -> dict[str, Any]:
-    """The ``metrics`` document of a plan (module docstring).
+    """The ``metrics`` document of a plan (module docstring), with ``cut``: what was left out for ``deadline``.
 
     Parameters
     ----------
@@ -198,6 +210,13 @@ def plan_metrics(
         When the plan itself is an ergodic ``single_random`` plan, it is its own baseline.
     callback
         Progress of the baseline's planner (it may raise ``StopIteration`` to cancel).
+    deadline
+        ``time.monotonic()`` seconds by which the baselines should be done (None: no bound). The plan's own
+        figures are always computed; a baseline that no longer fits is left out and named in ``cut``: the
+        ``single_random`` baseline with less than :data:`BASELINE_MIN_LEFT_S` left (else its budget is at most
+        :data:`BASELINE_LEFT_SHARE` of what is left), the lawnmower and the patterns once the deadline has
+        passed, and each IAMSAR pattern after the first that the slowest one so far would take past it
+        (:func:`planner.patterns.plan.best_pattern`).
 
     Raises
     ------
@@ -208,20 +227,38 @@ def plan_metrics(
     problem = build_problem(spec)  # the map, team and horizon every evaluation below shares
     evaluation = evaluate_plan(problem, result, n_targets=N_TARGETS)
     baselines: dict[str, Any] = {}
+    cut: list[str] = []
     metric_random: float | None = None
+
+    def left_s() -> float:
+        return math.inf if deadline is None else deadline - time.monotonic()
+
     if single_random:
+        base: PlanResult | None = None
         if not plans_single_random(spec, single_random):
             base_spec, base = spec, result
+        elif left_s() < BASELINE_MIN_LEFT_S:
+            cut.append("baseline single_random (no time left in the job's bound)")
         else:
-            base_spec = single_random_spec(spec)
+            base_spec = single_random_spec(spec, max_budget_s=BASELINE_LEFT_SHARE * left_s())
             base = plan_spec(base_spec, callback=callback)
             if base.status == "cancelled":
                 raise StopIteration
-        baselines["single_random"] = _baseline_entry(base_spec, problem, base)
-        if base.status != "failed":
-            metric_random = float(base.ergodic_metric)
-    baselines["lawnmower"] = _baseline_entry(spec, problem, plan_lawnmower(problem, starts=result.starts))
-    baselines["pattern"] = best_pattern_baseline(spec, problem, result)
+        if base is not None:
+            baselines["single_random"] = _baseline_entry(base_spec, problem, base)
+            if base.status != "failed":
+                metric_random = float(base.ergodic_metric)
+    if left_s() > 0:
+        baselines["lawnmower"] = _baseline_entry(spec, problem, plan_lawnmower(problem, starts=result.starts))
+    else:
+        cut.append("baseline lawnmower (no time left in the job's bound)")
+    if left_s() > 0:
+        baselines["pattern"] = best_pattern_baseline(spec, problem, result, deadline=deadline)
+        skipped = [name for name in PATTERNS if name not in baselines["pattern"]["patterns"]]
+        if skipped:
+            cut.append(f"IAMSAR patterns {', '.join(skipped)} (they would end past the job's bound)")
+    else:
+        cut.append("baseline pattern (no time left in the job's bound)")
     detection = detection_summary(spec, evaluation)
     chosen = result.info.get("altitude") or {}
     for entry in detection["sensor_model"]:
@@ -236,6 +273,7 @@ def plan_metrics(
         "coverage": evaluation.to_dict(),
         "detection": detection,
         "baselines": baselines,
+        "cut": cut,
     }
     if problem.searched is not None:
         out["searched"] = problem.searched.report()

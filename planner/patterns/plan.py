@@ -274,17 +274,26 @@ def best_pattern(
     starts: ArrayLike,
     score: Callable[[PlanResult], float],
     names: Sequence[str] = PATTERNS,
+    deadline: float | None = None,
 ) -> tuple[PlanResult, dict[str, float]]:
     """Every pattern of ``names`` from ``starts``, and the one with the lowest ``score`` (a failed plan only
     when every one failed); with each pattern's score by name (``inf`` for a failed plan).
+
+    ``deadline`` (``time.monotonic()`` seconds): a pattern after the first is planned only when the slowest
+    one so far (its plan and score) would end before it; those left out have no score.
     """
     routers: dict[int, Router] = {}
     scored: list[tuple[float, int, PlanResult]] = []
     scores: dict[str, float] = {}
+    slowest = 0.0
     for i, name in enumerate(names):
+        t0 = time.monotonic()
+        if deadline is not None and i > 0 and t0 + slowest > deadline:
+            break
         res = plan_pattern(problem, name, starts, routers=routers)
         s = score(res) if res.status != "failed" else float("inf")
         scores[name] = s
         scored.append((s, i, res))
+        slowest = max(slowest, time.monotonic() - t0)
     best = min(scored, key=lambda x: (x[0], x[1]))[2]
     return best, scores

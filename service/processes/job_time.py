@@ -10,7 +10,11 @@ plus the ``single_random`` baseline's (capped by its budget) and the scene and e
 While a job runs it is bounded (:func:`job_bound`): the user's ``options.time_budget_s``, else
 ``ERGOSAR_MAX_JOB_SECONDS`` (never more). :func:`planner_budget` splits what is left once the scene is
 built between the plan, its baseline and the exports, so the job ends within its bound with the best plan
-so far (status ``time_limit``).
+so far (status ``time_limit``). The work after the plan runs under its own deadlines (:func:`deadlines`):
+the baselines that would end too late (the ``single_random`` plan, the lawnmower, each IAMSAR pattern) and
+the PDF briefing are left out and named in the metrics' ``cut`` and the job's message, so a job ends
+within a few seconds of its bound (the metrics of the plan itself, its layers and the other exports are
+always written) even when the plan ran late or the machine is loaded.
 """
 
 from __future__ import annotations
@@ -47,6 +51,11 @@ POST_RESERVE_MOST = 0.5
 """Largest share of the time left kept for the metrics and exports."""
 
 
+BRIEFING_S = 1.5
+"""The PDF briefing (map, tables and POS curves): reference seconds (about 0.3 s of CPU time on the test
+orthophoto, 1.3 s of wall time on a loaded 2-core machine)."""
+
+
 BASELINE_MIN_LEFT_S = 20.0
 """A job with less time than this left after its scene plans no ``single_random`` baseline (seconds)."""
 
@@ -60,6 +69,33 @@ class Budget:
     planner_s: float
     after_s: float
     baseline: bool = True
+
+
+@dataclass(frozen=True)
+class Deadlines:
+    """When the work after a job's plan must be done (``time.monotonic()`` seconds).
+
+    ``bound`` is when the job's time bound ends; ``baselines`` when its baselines must be done, so that the
+    metrics, layers and exports predicted after them (:func:`output_seconds`) still end by ``bound``.
+    """
+
+    bound: float
+    baselines: float
+
+    def briefing_fits(self) -> bool:
+        """Whether the PDF briefing, written after the other exports, is predicted to end by :attr:`bound`
+        (:data:`BRIEFING_S` at this machine's measured speed).
+        """
+        scale = planner.estimate.machine_speed() / REFERENCE_SPEED
+        return time.monotonic() + scale * BRIEFING_S <= self.bound
+
+
+def deadlines(left_s: float, output_s: float) -> Deadlines:
+    """The :class:`Deadlines` of a job with ``left_s`` seconds left of its bound now and ``output_s`` seconds
+    of metrics and exports predicted after its baselines.
+    """
+    now = time.monotonic()
+    return Deadlines(bound=now + left_s, baselines=now + left_s - output_s)
 
 
 def job_bound(inputs: PlanSearchInputs, settings: Settings) -> float:

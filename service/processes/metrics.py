@@ -121,6 +121,13 @@ METRICS_SCHEMA: dict[str, Any] = {
             "description": "ergodic_metric x width x height (m^2): the same plan's metric on the unit square",
         },
         "coverage": {"type": "object", "description": "planner.evaluate_plan: coverage over time"},
+        "cut": {
+            "type": "array",
+            "items": {"type": "string"},
+            "description": "optional parts left out so that the job ends within its time bound (the "
+            "options.time_budget_s or the server's): baselines, IAMSAR patterns, the PDF briefing; empty when "
+            "nothing was",
+        },
         "detection": DETECTION_SCHEMA,
         "separation": SEPARATION_SCHEMA,
         "elevation": {

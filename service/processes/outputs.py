@@ -15,7 +15,7 @@ as they are: no request opens a raster.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -89,18 +89,25 @@ def write_plan_outputs(
     document: Mapping[str, Any],
     title: str,
     replan: Mapping[str, Any] | None = None,
+    briefing: Callable[[], bool] | None = None,
 ) -> JobArtifacts:
     """Write the layers, exports, previews and the viewer document of a finished plan (module docstring).
 
     ``plan`` must not have failed (it has its layers). ``replan``, when given, is the viewer document's
     ``replan`` member: what the viewer's "Re-plan from here" form sends back with ``inputs.replan_from``
     (the job's ``orthomosaic`` reference, ``horizon_s`` and ``dt_s`` in seconds). Returns the artifacts,
-    the information map (written with the scene) included.
+    the information map (written with the scene) included. ``briefing``, when given, is asked after the
+    other exports whether the PDF briefing still fits (e.g. :meth:`service.processes.job_time.Deadlines.
+    briefing_fits`): when it says no, the briefing is not written (nor among the exports).
     """
     if plan.layers is None:
         raise ValueError("a failed plan has no layers to write")
-    written = geo.pipeline.write_plan_files(job_dir, plan, files=("layers",))
+    pdf = geo.formats.ExportFormat.pdf
+    formats = [f for f in geo.formats.ExportFormat if f is not pdf]
+    written = geo.pipeline.write_plan_files(job_dir, plan, files=("layers",), formats=formats)
     exports: dict[str, str] = written.get("exports", {})
+    if briefing is None or briefing():
+        exports.update(geo.pipeline.write_plan_files(job_dir, plan, files=(), formats=[pdf]).get("exports", {}))
     opts = plan.scene.options
     ortho = geo.preview.orthomosaic_preview(orthomosaic, fill_value=opts.fill_value, fill_tolerance=opts.fill_tolerance)
     heat = geo.preview.information_preview(plan.scene.information_map, plan.scene.georef)

@@ -294,20 +294,22 @@ def results_document(plan: geo.pipeline.SitePlan, inputs: PlanSearchInputs) -> d
 
 def bounded_problem(
     ctx: ProcessContext, inputs: PlanSearchInputs, request: geo.pipeline.PlanRequest, scene: geo.Scene
-) -> tuple[planner.spec.ProblemSpec, geo.pipeline.PlanRequest]:
+) -> tuple[planner.spec.ProblemSpec, geo.pipeline.PlanRequest, job_time.Deadlines]:
     """The job's problem with the planner's share of the time the job has left (:func:`job_time.planner_budget`
-    of its bound, :func:`job_time.job_bound`), and its request (without the baseline when that no longer
-    fits); tells ``ctx`` the seconds of work after the plan.
+    of its bound, :func:`job_time.job_bound`), its request (without the baseline when that no longer fits)
+    and the deadlines of the work after the plan (:func:`job_time.deadlines`); tells ``ctx`` the seconds of
+    work after the plan.
     """
     spec = geo.pipeline.site_problem(scene, request)
     baseline = planner.report.plans_single_random(spec, request.baseline)
     left = job_time.job_bound(inputs, ctx.settings) - ctx.elapsed_s
-    budget = job_time.planner_budget(left, baseline, job_time.output_seconds(inputs))
+    output_s = job_time.output_seconds(inputs)
+    budget = job_time.planner_budget(left, baseline, output_s)
     ctx.expect(after_s=budget.after_s)
     if baseline and not budget.baseline:
         request = dataclasses.replace(request, baseline=False)
     options = spec.options.model_copy(update={"time_budget_s": budget.planner_s})
-    return spec.model_copy(update={"options": options}), request
+    return spec.model_copy(update={"options": options}), request, job_time.deadlines(left, output_s)
 
 
 def work(ctx: ProcessContext, inputs: PlanSearchInputs) -> ProcessResult:
@@ -325,8 +327,11 @@ def work(ctx: ProcessContext, inputs: PlanSearchInputs) -> ProcessResult:
     request = plan_request(inputs, elevation)
     scene = job_scene(ctx, site, request.team_names())
     try:
-        spec, request = bounded_problem(ctx, inputs, request, scene)
-        plan = geo.pipeline.plan_scene(scene, request, spec=spec, progress=ctx, mosaic=site.orthomosaic)
+        wanted = request.baseline
+        spec, request, deadlines = bounded_problem(ctx, inputs, request, scene)
+        plan = geo.pipeline.plan_scene(
+            scene, request, spec=spec, progress=ctx, mosaic=site.orthomosaic, deadline=deadlines.baselines
+        )
     except planner.errors.ZoneInfeasibleError as exc:
         raise no_go_problem(exc, list(site.no_go_zones)) from exc
     except planner.errors.NothingLeftError as exc:
@@ -354,11 +359,19 @@ def work(ctx: ProcessContext, inputs: PlanSearchInputs) -> ProcessResult:
             "horizon_s": inputs.horizon_s,
             "dt_s": inputs.dt_s,
         },
+        briefing=deadlines.briefing_fits,
     )
+    cut = document["metrics"].setdefault("cut", [])
+    if wanted and not request.baseline and planner.report.plans_single_random(spec, wanted):
+        cut.insert(0, "baseline single_random (too little time in the job's bound)")
+    if geo.formats.ExportFormat.pdf.value not in artifacts.exports:
+        cut.append("the PDF briefing (it would end past the job's time bound)")
     message = (
         f"{plan.result.status}: ergodic metric {float(plan.result.ergodic_metric):.4g}; "
         f"{planner.report.summary_line(plan.metrics or {})}; {report_message(scene)}"
     )
+    if cut:
+        message += f"; left out to end within the job's time bound: {'; '.join(cut)}"
     return ProcessResult(document, message, artifacts)
 
 

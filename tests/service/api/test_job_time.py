@@ -142,6 +142,39 @@ def test_the_users_time_budget_bounds_the_job(make_client: MakeClient) -> None:
     assert wall <= budget + 10, f"the job ran {wall:.1f} s against a budget of {budget} s"
 
 
+def test_a_short_budget_with_baselines_ends_near_its_bound_and_names_what_it_left_out(
+    make_client: MakeClient,
+) -> None:
+    # the README's UAVs with every baseline asked for: the IAMSAR patterns alone take several seconds on a
+    # loaded machine, so a 3 s budget can only be met by leaving some out
+    client = make_client()
+    raster = _raster(client)
+    budget = 3.0
+    results, wall = _run_bounded(client, _long_inputs(raster, time_budget_s=budget, baseline=True))
+    assert wall <= budget + 10, f"the job ran {wall:.1f} s against a budget of {budget} s"
+    metrics = results["metrics"]
+    cut = " ".join(metrics["cut"])
+    assert "single_random" in cut  # 3 s leave no room for the baseline's plan
+    for name in ("lawnmower", "pattern"):  # whatever is missing is named
+        assert name in metrics["baselines"] or name in cut, (name, metrics["cut"])
+    assert metrics["detection"]["detected_100"] > 0  # the plan's own figures are always there
+
+
+def test_work_past_the_deadlines_is_left_out_and_named(
+    make_client: MakeClient, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # metrics and exports predicted to take longer than the whole bound: every optional part is left out
+    client = make_client()
+    raster = _raster(client)
+    monkeypatch.setattr(job_time, "output_seconds", lambda inputs: 1e4)
+    monkeypatch.setattr(job_time, "BRIEFING_S", 1e4)
+    results, _ = _run_bounded(client, _long_inputs(raster, time_budget_s=20.0, baseline=False))
+    metrics = results["metrics"]
+    assert set(metrics["baselines"]) == set()
+    assert [c.split(" (")[0] for c in metrics["cut"]] == ["baseline lawnmower", "baseline pattern", "the PDF briefing"]
+    assert len(results["trajectories"]["features"]) == 2 and metrics["detection"]["detected_100"] > 0
+
+
 def test_a_diff_drive_cut_by_the_budget_ends_time_limit_with_every_robot(make_client: MakeClient) -> None:
     # a diff drive's iterate cut mid-optimisation may leave the domain: the job still returns a feasible plan
     # (the bound on the job's wall time is the test above's)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import pytest
@@ -102,6 +103,23 @@ def test_metrics_carry_detection_and_the_baselines(
         "wall_s": again["baselines"]["pattern"]["wall_s"],
     }
     assert again["ergodic_metric_single_random"] is None
+
+
+def test_baselines_past_the_deadline_are_left_out_and_named(
+    planned: tuple[planner.ProblemSpec, planner.PlanResult, dict[str, Any]],
+) -> None:
+    spec, result, m = planned
+    assert m["cut"] == []  # no deadline: nothing left out
+    late = plan_metrics(spec, result, deadline=time.monotonic() - 1.0)
+    assert late["baselines"] == {} and late["detection"] == m["detection"]
+    assert [c.split(" (")[0] for c in late["cut"]] == [
+        "baseline single_random",
+        "baseline lawnmower",
+        "baseline pattern",
+    ]
+    # a deadline that leaves room for the first pattern only: the others are named
+    first = planner.report.best_pattern_baseline(spec, planner.problem.build_problem(spec), result, time.monotonic())
+    assert list(first["patterns"]) == [PATTERNS[0]]
 
 
 def test_lawnmower_starts_where_the_plan_starts(

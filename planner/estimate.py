@@ -5,14 +5,17 @@ Every method declares its work as budgeted L-BFGS iterations per time level (:mo
 :data:`EVALS_PER_ITERATION` evaluations of the objective and its gradient, and one evaluation of ``R`` robots
 x ``m`` samples costs, in *model microseconds* (:func:`evaluation_cost`),
 
-    C0 + (C_TYPE + C_STEP m) x (types) + C_SAMPLE R m + basis(R m, K) + C_PAIR x (detection pairs)
+    C0 + (C_TYPE + C_STEP m) x (types) + C_SAMPLE R m + basis(R m, K) + P (C_PAIR + C_PAIR_LARGE P / (P + PAIR_SCALE))
 
 ``basis`` the basis's own cost model (:func:`planner.basis.choose_method`: direct sums or the NUFFT, whichever
-the run uses), the detection pairs the (sample, cell) pairs the detection model visits (each type's robots
-x its strided samples x its stencil's cells). The constants were fitted to timed runs of 60 iterations at one
+the run uses), ``P`` the (sample, cell) pairs the detection model keeps (each type's robots x its strided
+samples x its stencil's cells x the share of them inside the kernel's window, :func:`kept_share`), whose
+price per pair grows as they outgrow the caches. The constants were fitted to timed runs of 60 iterations at one
 level (ergodic and detection, 1-16 robots, 250-4000 steps, K 5-128; ``python benchmarks/bench_estimate.py
---calibrate`` prints the model against the measurement: 0.8-1.2x when they were fitted) relative to the speed
-kernel, so only their ratios matter. Each level is expected to use a measured share of its
+--calibrate`` prints the model against the measurement: 0.8-1.2x when they were fitted), the detection pairs'
+to the CPU time of single evaluations of the detection objective (a synthetic map's 37-cell stencils and the
+real site's 293-cell ones, 2e4-3e5 kept pairs: 0.8-1.1x), relative to the speed kernel, so only their
+ratios matter. Each level is expected to use a measured share of its
 iteration cap before the tolerance stops it (:data:`LEVEL_SHARE`), and the work outside the levels is a
 measured share of theirs (:data:`OUTSIDE_SHARE`). A start search that may end before its budget (coordinate
 descent) is priced by the assignments it is expected to screen (:mod:`planner.methods`).
@@ -32,6 +35,8 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from planner.basis import choose_method
 from planner.motion import DEFAULT_MOTION
 from planner.problem import Problem, build_problem
@@ -41,6 +46,7 @@ from planner.starts import single_random_starts
 from planner.trajectory import n_steps
 
 if TYPE_CHECKING:
+    from planner.detection import DetectionModel
     from planner.progress import Tracker
 
 C0 = 100.0
@@ -53,8 +59,15 @@ C_SAMPLE = 1.0
 C_STEP = 1.0
 """Cost per time step of each type's block of one evaluation (model microseconds): the per-step work that
 does not grow with the robots (cumulative sums along time, the endurance and return terms)."""
-C_PAIR = 0.16
-"""Cost per (sample, cell) pair the detection model visits (model microseconds)."""
+C_PAIR = 0.24
+"""Cost per (sample, cell) pair the detection model keeps (inside its kernel's window) when they are few
+(model microseconds): the hazards, their sort by cell and time, the survival sums and the gradient."""
+C_PAIR_LARGE = 0.69
+"""Extra cost per kept pair as their number grows past :data:`PAIR_SCALE` (model microseconds): the
+pairs' arrays and the sort outgrow the caches (measured 120-150 ns per pair at 2e4 pairs, 260-280 ns at
+3e5 on the speed kernel's machine, where a model microsecond is about 325 ns)."""
+PAIR_SCALE = 5e4
+"""Kept pairs at which half of :data:`C_PAIR_LARGE` applies (per evaluation)."""
 EVALS_PER_ITERATION = 1.07
 """Objective evaluations per L-BFGS-B iteration (line searches), measured on the benchmark problems."""
 LEVEL_SHARE: dict[tuple[str, str], float] = {
@@ -75,7 +88,9 @@ the ``middle`` levels and the ``final`` one. Measured on the benchmark problems 
 the trials and screening 0.9-1.0; the first level's rest 0.66-1.0 joint, 0.16-0.4 spectral; the middle
 levels 0.05-1.0 joint (one problem converges, the next runs to the cap), 0.07 spectral, 0.02 (synthetic
 maps) to 0.5 (the real site) detection; the final level 0.02-1.0 joint, 0.05 spectral, 0.01 detection.
-With ``tolerance`` 0 every level runs to its cap (share 1)."""
+Which end a problem is at is not known before it runs: these values sit nearer the shares of the problems
+that converge, and a problem that runs every level to its cap is estimated at about a third of its time
+(docs/benchmarks.md, section estimate). With ``tolerance`` 0 every level runs to its cap (share 1)."""
 OUTSIDE_SHARE = 0.12
 """Time spent outside the levels' optimisations (initial paths, the penalty raising, the repair, checks and
 scores) as a share of the levels' (measured 0.05-0.2 on the benchmark problems)."""
@@ -136,14 +151,29 @@ def evaluation_cost(problem: Problem, factor: int, robots: Sequence[int]) -> flo
             cost += samples * k * (0.015 + 0.0006 * k)
     if detection:
         model = problem.detection_model()
+        pairs = 0.0
         for ti, n in enumerate(robots):
             if n == 0:
                 continue
             kernel = model.kernels[ti]
             stride = max(1, kernel.stride // max(1, factor))
             cells = len(model._stencils[ti][0])
-            cost += C_PAIR * n * math.ceil(m / stride) * cells
+            pairs += n * math.ceil(m / stride) * cells * kept_share(model, ti)
+        cost += pairs * (C_PAIR + C_PAIR_LARGE * pairs / (pairs + PAIR_SCALE))
     return cost
+
+
+def kept_share(model: DetectionModel, type_index: int) -> float:
+    """Share of a type's stencil pairs the detection model keeps (inside the kernel's window), over a 4 x 4
+    lattice of positions in one cell near the grid's middle (the stencil is the window's bounding set of
+    cells, so the share is about the window's area over the stencil's: 0.6-0.9 on the benchmark problems).
+    """
+    u = (np.arange(4) + 0.5) / 4
+    x = (model.nx // 2 + u) * model.hx
+    y = (model.ny // 2 + u) * model.hy
+    xy = np.stack(np.meshgrid(x, y), axis=-1).reshape(-1, 2)
+    sel = model._pairs(xy, type_index, 1.0)[0]
+    return max(0.05, sel.size / (len(xy) * len(model._stencils[type_index][0])))
 
 
 class _PricedRunner(Runner):

@@ -96,3 +96,26 @@ def test_a_run_past_its_budget_stops_soon_with_the_best_plan_so_far() -> None:
     assert result.success and len(result.trajectories) == 2
     assert result.info["estimate_s"] > 1.0  # it would have taken longer
     assert wall < 1.0 + 5.0 + 3.0, f"{wall:.1f} s against a budget of 1 s"  # the penalty grace and the set-up
+
+
+def test_detection_is_priced_by_the_pairs_it_keeps_at_a_price_that_grows_with_them() -> None:
+    from planner.estimate import C_PAIR, evaluation_cost, kept_share
+
+    def cost(count: int) -> tuple[float, float]:
+        spec = small(objective="detection")
+        spec.team[0].count = count
+        problem = build_problem(spec)
+        model = problem.detection_model()
+        share = kept_share(model, 0)
+        assert 0.05 <= share <= 1.0
+        pairs = count * -(-201 // model.kernels[0].stride) * len(model._stencils[0][0]) * share
+        return evaluation_cost(problem, 1, [count]), pairs
+
+    one, one_pairs = cost(1)
+    two, _ = cost(2)
+    many, many_pairs = cost(16)
+    fewer, _ = cost(15)
+    assert many_pairs == pytest.approx(16 * one_pairs)
+    assert many > 16 * C_PAIR * one_pairs  # at least the base price per kept pair
+    # a robot more costs more in a large team than in a small one: the price per pair grows with them
+    assert many - fewer > 1.3 * (two - one)

@@ -6,7 +6,9 @@
 Runs the sections of ``benchmarks/bench_planner.py`` with every ``planner.plan`` call recorded: the estimate
 the run made of itself (``PlanResult.info["estimate_s"]``: :mod:`planner.estimate`, the work model at this
 machine's measured speed) beside its wall time (``PlanResult.wall_s``, the problem's set-up included), and
-their ratio. Target (issue 23): every estimate within 2x of its wall time. ``--quick`` (``make
+their ratio, and the run's wall time over its CPU time (above 1: the plan waited for the CPU, the machine's
+load; the estimate measures the speed at the run's start, at most a minute before). Target (issue 23):
+every estimate within 2x of its wall time. ``--quick`` (``make
 bench-estimate``) runs bench_planner's quick sizes of the sections named by ``--only`` (default: starts,
 hetero, scaling, synthetic); without it every section of ``make bench-planner`` runs. The table goes to the
 ``estimate`` section of docs/benchmarks.md (with the command and the machine's load average before and
@@ -41,8 +43,11 @@ QUICK_SECTIONS = "starts,hetero,scaling,synthetic"
 
 
 def recording_plan(problem: Any, **kwargs: Any) -> PlanResult:
-    """``planner.plan`` that records its estimate and wall time."""
+    """``planner.plan`` that records its estimate, wall time and CPU time (this process's: the benchmark plans
+    in one process)."""
+    cpu0 = time.process_time()
     result = planner_plan(problem, **kwargs)
+    cpu = time.process_time() - cpu0
     spec = problem if isinstance(problem, ProblemSpec) else problem.spec
     estimate = result.info.get("estimate_s")
     if estimate is not None:
@@ -56,6 +61,7 @@ def recording_plan(problem: Any, **kwargs: Any) -> PlanResult:
                 "K": result.n_coefficients,
                 "estimate": float(estimate),
                 "wall": float(result.wall_s),
+                "cpu": cpu,
                 "status": result.status,
             }
         )
@@ -150,8 +156,9 @@ def main() -> int:
         f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; every `planner.plan` call of those "
         "bench_planner sections, estimate (`PlanResult.info['estimate_s']`) against wall time (`wall_s`)",
         "",
-        "| section | objective | method | robots | T | K | status | estimate s | wall s | estimate / wall |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| section | objective | method | robots | T | K | status | estimate s | wall s | estimate / wall "
+        "| wall / CPU |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     ratios = []
     for r in ROWS:
@@ -159,7 +166,8 @@ def main() -> int:
         ratios.append(ratio)
         lines.append(
             f"| {r['section']} | {r['objective']} | {r['method']} | {r['robots']} | {r['T']} | {r['K']} | "
-            f"{r['status']} | {r['estimate']:.2f} | {r['wall']:.2f} | {ratio:.2f} |"
+            f"{r['status']} | {r['estimate']:.2f} | {r['wall']:.2f} | {ratio:.2f} | "
+            f"{r['wall'] / max(r['cpu'], 1e-9):.2f} |"
         )
     lines.append("")
     if ratios:

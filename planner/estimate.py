@@ -59,13 +59,14 @@ C_SAMPLE = 1.0
 C_STEP = 1.0
 """Cost per time step of each type's block of one evaluation (model microseconds): the per-step work that
 does not grow with the robots (cumulative sums along time, the endurance and return terms)."""
-C_PAIR = 0.24
+C_PAIR = 0.18
 """Cost per (sample, cell) pair the detection model keeps (inside its kernel's window) when they are few
 (model microseconds): the hazards, their sort by cell and time, the survival sums and the gradient."""
-C_PAIR_LARGE = 0.69
+C_PAIR_LARGE = 0.53
 """Extra cost per kept pair as their number grows past :data:`PAIR_SCALE` (model microseconds): the
 pairs' arrays and the sort outgrow the caches (measured 120-150 ns per pair at 2e4 pairs, 260-280 ns at
-3e5 on the speed kernel's machine, where a model microsecond is about 325 ns)."""
+3e5; the two constants are those times' shape, scaled so that the speed kernel's evaluation keeps the
+price the other constants were fitted against, 4430 model microseconds)."""
 PAIR_SCALE = 5e4
 """Kept pairs at which half of :data:`C_PAIR_LARGE` applies (per evaluation)."""
 EVALS_PER_ITERATION = 1.07

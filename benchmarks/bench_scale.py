@@ -42,6 +42,7 @@ from planner.methods import sized_screen_budget
 from planner.parallel import ProcessMap
 from planner.progress import Tracker
 from planner.runner import Runner
+from planner.runtime import keep_freed_memory
 from planner.starts import single_random_starts
 
 
@@ -393,6 +394,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--api-smoke", action="store_true", help="part api with two tiny jobs (a check of the set-up)")
     ap.add_argument("--no-doc", action="store_true", help="do not write docs/benchmarks.md")
     args = ap.parse_args(argv)
+    keep_freed_memory()  # this process plans as the workers and the pool's processes do (planner/runtime.py)
     parts = set(args.parts.split(","))
     before = load()
     lines: list[str] = [f"Load average (1, 5, 15 min) before: {before}."]

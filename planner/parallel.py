@@ -123,10 +123,13 @@ def write_shipment(recipe: object, directory: str | os.PathLike[str]) -> Shipmen
 
 
 def _init_process() -> None:
-    """Set-up of a pool process: one BLAS thread, ended with its parent (Linux), Ctrl-C left to the parent."""
-    from planner.runtime import limit_blas_threads
+    """Set-up of a pool process: one BLAS thread, a heap that keeps what it frees (:mod:`planner.runtime`),
+    ended with its parent (Linux), Ctrl-C left to the parent.
+    """
+    from planner.runtime import keep_freed_memory, limit_blas_threads
 
     limit_blas_threads()
+    keep_freed_memory()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if sys.platform.startswith("linux"):
         with contextlib.suppress(Exception):

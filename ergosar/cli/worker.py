@@ -21,13 +21,14 @@ def register(sub: Subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the worker until it is stopped; returns 0, or 2 without a broker URL."""
-    from planner.runtime import limit_blas_threads
+    from planner.runtime import keep_freed_memory, limit_blas_threads
     from service.settings import get_settings
 
     settings = get_settings()
     if not settings.broker_url:
         return fail("worker", "needs ERGOSAR_BROKER_URL (e.g. redis://127.0.0.1:6379/0)")
     limit_blas_threads()
+    keep_freed_memory()  # the job processes are forked from here and inherit it
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     from service.jobs.store import JobStore
     from service.workers.celery_app import make_celery

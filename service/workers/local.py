@@ -21,7 +21,7 @@ from collections.abc import Iterator
 from typing import Any
 
 from planner.parallel import ProcessMap
-from planner.runtime import limit_blas_threads, single_thread_env
+from planner.runtime import keep_freed_memory, limit_blas_threads, single_thread_env
 from service.settings import Settings
 from service.workers.dispatch import Mode
 
@@ -186,6 +186,7 @@ def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     index = args[0] if args else "0"
     limit_blas_threads()
+    keep_freed_memory()
     logging.basicConfig(level=logging.INFO, format=f"%(asctime)s worker-{index} %(levelname)s %(name)s: %(message)s")
     settings = Settings.model_validate_json(os.environ[SETTINGS_ENV])
     from service.workers.runtime import lower_priority, preload

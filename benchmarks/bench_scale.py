@@ -362,7 +362,18 @@ def celery_speedup(doc: dict[str, Any], redis_url: str) -> dict[str, Any]:
             worker.kill()
         log.close()
         shutil.rmtree(tmp, ignore_errors=True)
-    return {"one": t_one, "two": t_two, "same": same_plan(one, two), "screened": one.screened}
+    cpu1, cpu2 = one.info.get("cpu_s", {}), two.info.get("cpu_s", {})
+    nan = float("nan")
+    return {
+        "one": t_one,
+        "two": t_two,
+        "same": same_plan(one, two),
+        "screened": one.screened,
+        "cpu_one": cpu1.get("own", nan),
+        # the job's task's own work outside the maps, plus for each map its busiest process's items
+        "cpu_two_critical": cpu2.get("own", nan) - cpu2.get("workers_here", nan) + cpu2.get("critical", nan),
+        "cpu_two_items": cpu2.get("workers", nan),
+    }
 
 
 def _find(doc: Any, key: str) -> Any:
@@ -469,7 +480,10 @@ def main(argv: list[str] | None = None) -> int:
             f"**Distributed: 1 against 2 Celery workers** (the same problem; the job's task and one other "
             f"worker's helper tasks through Redis): {r['one']:.1f} s alone, {r['two']:.1f} s with the helper, "
             f"speed-up {ratio:.2f}x (target >= 1.7x: {verdict}); plans "
-            f"{'the same' if r['same'] else 'DIFFERENT'}.",
+            f"{'the same' if r['same'] else 'DIFFERENT'}. In CPU seconds: {r['cpu_one']:.1f} s alone; with the helper "
+            f"{r['cpu_two_items']:.1f} s of items, {r['cpu_two_critical']:.1f} s on the critical path (the job's "
+            f"task's own outside the maps, plus for each map its busiest process's): "
+            f"{r['cpu_one'] / r['cpu_two_critical']:.2f}x.",
         ]
         print(lines[-1], flush=True)
     if "api" in parts:

@@ -532,10 +532,13 @@ def plan(
             "estimate_s": tracker.estimate.seconds if tracker.estimate is not None else None,
             "processes": runner.processes,
             "screen_budget": options.screen_budget,
-            "cpu_s": {  # this process's, and its executor's processes' (their busiest per map: "critical")
+            # this process's, and the maps' items' (their busiest process per map: "critical"; those run in this
+            # process: "workers_here", also in "own")
+            "cpu_s": {
                 "own": time.process_time() - cpu_start,
                 "workers": runner.map_cpu_s,
                 "critical": runner.critical_cpu_s,
+                "workers_here": runner.here_cpu_s,
             },
         },
     )

@@ -297,6 +297,9 @@ class Runner:
         self.critical_cpu_s = 0.0
         """Sum over the maps of the busiest process's CPU seconds in it: with a core per process and nothing
         else running, the maps' share of the wall time (a load-independent measure of the spread)."""
+        self.here_cpu_s = 0.0
+        """The part of :attr:`map_cpu_s` spent in this process (an executor whose caller takes items too, as
+        the distributed one does; 0 for a local pool)."""
         self.options = options = problem.spec.options
         kind = objective_kind(problem)
         self.schedule = schedule(problem.horizon_steps, options.levels, options.max_iterations, options.tolerance)
@@ -374,6 +377,7 @@ class Runner:
             per_process[r.pid] = per_process.get(r.pid, 0.0) + r.cpu_s
         self.map_cpu_s += sum(per_process.values())
         self.critical_cpu_s += max(per_process.values(), default=0.0)
+        self.here_cpu_s += per_process.get(os.getpid(), 0.0)
         return [r.value for r in results]
 
     def screen_many(self, candidates: Sequence[list[Group]]) -> list[float]:

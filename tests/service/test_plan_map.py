@@ -30,6 +30,8 @@ def test_embedded_job_executor_ends_its_processes(tmp_path: Path) -> None:
         pids = executor.pids()
         assert pids
     assert executor.pids() == []
+    cpu = two.info["cpu_s"]
+    assert cpu["workers"] > 0 and cpu["workers_here"] == 0, cpu  # the pool's processes ran every item
     one = plan(_doc())
     assert two.objective_value == one.objective_value
     with job_executor(Settings(data_dir=tmp_path, workers=2, plan_processes=1)) as none:
@@ -64,6 +66,10 @@ def test_celery_helpers_plan_as_one_process(tmp_path: Path, redis_url: str) -> N
         one = plan(_doc())
         assert two.objective_value == one.objective_value
         np.testing.assert_array_equal(np.asarray(two.starts), np.asarray(one.starts))
+        cpu = two.info["cpu_s"]
+        # the job's task took items too, and the helper the rest: both counted, the job's own share apart
+        assert 0 < cpu["workers_here"] < cpu["workers"], cpu
+        assert cpu["workers_here"] <= cpu["own"], cpu
         helped = [line for line in log.read_text(errors="replace").splitlines() if "items helped" in line]
         assert any(" 0 items" not in line for line in helped), worker.tail()
         assert not list((tmp_path / "shipments").glob("*/*")), "the shipments are removed"

@@ -27,6 +27,7 @@ from detection_problems import lahaina_doc, lahaina_grid
 
 from planner import ProblemSpec, build_problem, evaluate_plan, plan
 from planner.bound import capacity_bound
+from planner.runtime import keep_freed_memory
 
 LAYOUTS: dict[str, tuple[list[Any], list[Any]]] = {
     "edges": (
@@ -80,6 +81,7 @@ targets)."""
 
 
 def main() -> int:
+    keep_freed_memory()  # plans as the CLI and the workers' processes do (planner/runtime.py)
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--cases", default=",".join(CASES))

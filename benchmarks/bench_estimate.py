@@ -36,6 +36,7 @@ import bench_planner
 
 from planner import PlanResult, ProblemSpec
 from planner import plan as planner_plan
+from planner.runtime import keep_freed_memory
 
 ROWS: list[dict[str, Any]] = []
 SECTION = ""
@@ -116,6 +117,7 @@ def calibrate() -> int:
 
 def main() -> int:
     global SECTION
+    keep_freed_memory()  # plans as the CLI and the workers' processes do (planner/runtime.py)
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--only", default="", help="comma-separated bench_planner sections")

@@ -29,6 +29,7 @@ from report import Section
 from planner import ProblemSpec, build_problem, evaluate_plan, plan
 from planner.evaluate import Evaluation
 from planner.patterns.plan import plan_pattern
+from planner.runtime import keep_freed_memory
 from planner.spec import PATTERNS
 
 SECTION = Section()
@@ -116,6 +117,7 @@ def bench_synthetic(n_maps: int) -> None:
 
 
 def main() -> int:
+    keep_freed_memory()  # plans as the CLI and the workers' processes do (planner/runtime.py)
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--maps", type=int, default=5)

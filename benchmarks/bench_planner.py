@@ -42,6 +42,7 @@ from planner import (
     plan_lawnmower,
 )
 from planner.basis import DirectPoints, NufftPoints
+from planner.runtime import keep_freed_memory
 
 ROOT = Path(__file__).resolve().parents[1]
 REF = json.loads((ROOT / "examples" / "ref-gmm3.json").read_text())
@@ -669,6 +670,7 @@ def plot_pos(path: Path) -> None:
 
 
 def main() -> int:
+    keep_freed_memory()  # plans as the CLI and the workers' processes do (planner/runtime.py)
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--quick", action="store_true")

@@ -73,6 +73,9 @@ def run(args: argparse.Namespace) -> int:
     from ergosar.experiments.real import available, data_dir, zones_dir
     from ergosar.experiments.suites import SUITES, TEAMS
     from ergosar.experiments.tables import targets
+    from planner.runtime import keep_freed_memory
+
+    keep_freed_memory()  # planning runs as the workers' processes do (planner/runtime.py)
 
     suites = _pick(args.suite, SUITES)
     teams = _pick(args.team, TEAMS)

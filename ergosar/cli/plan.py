@@ -73,7 +73,9 @@ def load_problem(path: Path) -> ProblemSpec:
 def run(args: argparse.Namespace) -> int:
     """Run ``ergosar plan``; returns 0 on success, 1 when the plan misses a bound, 2 on a bad problem file."""
     from planner import METHODS, PlannerError, evaluate_plan, plan
+    from planner.runtime import keep_freed_memory
 
+    keep_freed_memory()  # planning runs as the workers' processes do (planner/runtime.py)
     try:
         spec = load_problem(args.problem)
     except BadProblemFileError as exc:

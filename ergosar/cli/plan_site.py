@@ -171,6 +171,9 @@ def run(args: argparse.Namespace) -> int:
     from geo.pipeline import plan_scene, write_plan_files
     from planner import PlannerError
     from planner.report import summary_line
+    from planner.runtime import keep_freed_memory
+
+    keep_freed_memory()  # planning runs as the workers' processes do (planner/runtime.py)
 
     try:
         formats = export_formats(args.export)

@@ -27,6 +27,7 @@ import os
 import shutil
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -105,16 +106,23 @@ def same_plan(a: Any, b: Any) -> bool:
     )
 
 
-def speedup(doc: dict[str, Any]) -> dict[str, Any]:
-    """The same plan with 1 and with 2 processes (the pool's start-up counted)."""
+def speedup(doc: dict[str, Any], two_first: bool = False) -> dict[str, Any]:
+    """The same plan with 1 and with 2 processes (the pool's start-up counted), 2 first if ``two_first``."""
     spec = ProblemSpec.model_validate(doc)
-    t0 = time.perf_counter()
-    one = plan(spec)
-    t_one = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    with ProcessMap(2) as executor:
-        two = plan(spec, executor=executor)
-    t_two = time.perf_counter() - t0
+
+    def run_one() -> tuple[Any, float]:
+        t0 = time.perf_counter()
+        return plan(spec), time.perf_counter() - t0
+
+    def run_two() -> tuple[Any, float]:
+        t0 = time.perf_counter()
+        with ProcessMap(2) as executor:
+            return plan(spec, executor=executor), time.perf_counter() - t0
+
+    if two_first:
+        (two, t_two), (one, t_one) = run_two(), run_one()
+    else:
+        (one, t_one), (two, t_two) = run_one(), run_two()
     same = same_plan(one, two)
     cpu1, cpu2 = one.info.get("cpu_s", {}), two.info.get("cpu_s", {})
     return {
@@ -128,6 +136,26 @@ def speedup(doc: dict[str, Any]) -> dict[str, Any]:
         "cpu_two_critical": cpu2.get("critical", float("nan")),
         "cpu_two_workers": cpu2.get("workers", float("nan")),
     }
+
+
+def repeated(run: Callable[[bool], dict[str, Any]], n: int) -> tuple[dict[str, Any], str]:
+    """``n`` pairs of a 1-against-2 measurement, in turn 1 first and 2 first (the machine's speed drifts over
+    minutes on a shared host); the median of every number over the pairs, "same" only if every pair's plans
+    were, and a line listing each pair's wall times and ratio."""
+    rows = [run(i % 2 == 1) for i in range(max(1, n))]
+    out: dict[str, Any] = {}
+    for key, value in rows[0].items():
+        if isinstance(value, bool):
+            out[key] = all(r[key] for r in rows)
+        elif isinstance(value, int | float):
+            out[key] = float(np.median([r[key] for r in rows]))
+        else:
+            out[key] = value
+    listed = "; ".join(
+        f"{'2 first' if i % 2 else '1 first'}: {r['one']:.1f} s against {r['two']:.1f} s ({r['one'] / r['two']:.2f}x)"
+        for i, r in enumerate(rows)
+    )
+    return out, (f" Pairs ({len(rows)}, medians above): {listed}." if len(rows) > 1 else "")
 
 
 def team24(budget_s: float) -> dict[str, Any]:
@@ -315,7 +343,7 @@ def through_api(jobs: dict[str, tuple[int, int, float, float]]) -> dict[str, Any
     return out
 
 
-def celery_speedup(doc: dict[str, Any], redis_url: str) -> dict[str, Any]:
+def celery_speedup(doc: dict[str, Any], redis_url: str, two_first: bool = False) -> dict[str, Any]:
     """The same plan in this process alone, then as a distributed job's task with one other Celery worker
     (``ergosar worker --concurrency 1``) taking the helper tasks: two workers' worth of processes."""
     import subprocess
@@ -344,15 +372,22 @@ def celery_speedup(doc: dict[str, Any], redis_url: str) -> dict[str, Any]:
             if "ready" in log_path.read_text(errors="replace"):
                 break
             time.sleep(0.2)
-        t0 = time.perf_counter()
-        one = plan(spec)
-        t_one = time.perf_counter() - t0
         settings = Settings(broker_url=redis_url, data_dir=tmp, celery_queue=queue, plan_processes=2)
         app = make_celery(settings)
-        t0 = time.perf_counter()
-        with celery_executor(app, settings) as executor:
-            two = plan(spec, executor=executor)
-        t_two = time.perf_counter() - t0
+
+        def run_one() -> tuple[Any, float]:
+            t0 = time.perf_counter()
+            return plan(spec), time.perf_counter() - t0
+
+        def run_two() -> tuple[Any, float]:
+            t0 = time.perf_counter()
+            with celery_executor(app, settings) as executor:
+                return plan(spec, executor=executor), time.perf_counter() - t0
+
+        if two_first:
+            (two, t_two), (one, t_one) = run_two(), run_one()
+        else:
+            (one, t_one), (two, t_two) = run_one(), run_two()
         app.close()
     finally:
         worker.terminate()
@@ -404,6 +439,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--api-jobs", default="team24,team4", help="part api: which of the two jobs")
     ap.add_argument("--api-smoke", action="store_true", help="part api with two tiny jobs (a check of the set-up)")
     ap.add_argument("--no-doc", action="store_true", help="do not write docs/benchmarks.md")
+    ap.add_argument(
+        "--repeat", type=int, default=1, help="parts speedup and celery: pairs of runs, in turn 1 first and 2 first"
+    )
     args = ap.parse_args(argv)
     keep_freed_memory()  # this process plans as the workers and the pool's processes do (planner/runtime.py)
     parts = set(args.parts.split(","))
@@ -436,7 +474,7 @@ def main(argv: list[str] | None = None) -> int:
             lines.append(row)
     if "speedup" in parts:
         doc = team_doc(2, 2, args.speedup_steps)
-        r = speedup(doc)
+        r, pairs = repeated(lambda two_first: speedup(doc, two_first), args.repeat)
         ratio = r["one"] / r["two"]
         verdict = "met" if ratio >= 1.7 else f"missed by {1.7 - ratio:.2f}x"
         critical = r["cpu_two_own"] + r["cpu_two_critical"]
@@ -454,7 +492,7 @@ def main(argv: list[str] | None = None) -> int:
             "",
             f"Speed-up in wall time {ratio:.2f}x (target >= 1.7x: {verdict}). In CPU seconds on the critical path "
             f"(this process's own, plus for each map the busiest pool process's: the wall time with a free core "
-            f"per process) {r['cpu_one']:.1f} s against {critical:.1f} s: {modelled:.2f}x.",
+            f"per process) {r['cpu_one']:.1f} s against {critical:.1f} s: {modelled:.2f}x." + pairs,
         ]
         print(lines[-5:], flush=True)
     if "team24" in parts:
@@ -472,7 +510,9 @@ def main(argv: list[str] | None = None) -> int:
         ]
         print(lines[-1], flush=True)
     if "celery" in parts:
-        r = celery_speedup(team_doc(2, 2, args.speedup_steps), args.redis_url)
+        r, pairs = repeated(
+            lambda two_first: celery_speedup(team_doc(2, 2, args.speedup_steps), args.redis_url, two_first), args.repeat
+        )
         ratio = r["one"] / r["two"]
         verdict = "met" if ratio >= 1.7 else f"missed by {1.7 - ratio:.2f}x"
         lines += [
@@ -483,7 +523,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{'the same' if r['same'] else 'DIFFERENT'}. In CPU seconds: {r['cpu_one']:.1f} s alone; with the helper "
             f"{r['cpu_two_items']:.1f} s of items, {r['cpu_two_critical']:.1f} s on the critical path (the job's "
             f"task's own outside the maps, plus for each map its busiest process's): "
-            f"{r['cpu_one'] / r['cpu_two_critical']:.2f}x.",
+            f"{r['cpu_one'] / r['cpu_two_critical']:.2f}x." + pairs,
         ]
         print(lines[-1], flush=True)
     if "api" in parts:

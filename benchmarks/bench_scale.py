@@ -16,8 +16,10 @@ On the Lahaina-like site of benchmarks/detection_problems.py (detection objectiv
 - ``api``: the 24-robot 1800 s job and the 4-robot 600 s job through an embedded ``ergosar serve`` (2
   workers, each job over 2 processes), wall time and detected share by the horizon.
 
-Each run writes the section ``scale-<parts>`` of docs/benchmarks.md. Run it under
-``flock /work/notes/bench.lock nice -n 0`` on a shared machine; the load before and after is in the section.
+Each run writes the section ``scale-<parts>`` of docs/benchmarks.md, headed by the command as it was typed;
+the load before and after is in the section. Wall-time ratios need a machine nothing else loads (and, on
+Linux, ``/proc/sys/kernel/sched_autogroup_enabled`` at 0 if other sessions run, or niceness does not
+count across them); ``--repeat`` takes the medians of several pairs.
 """
 
 from __future__ import annotations
@@ -482,7 +484,7 @@ def main(argv: list[str] | None = None) -> int:
         lines += [
             "",
             f"**1 against 2 processes** (4 robots, {args.speedup_steps} samples, the full site, "
-            f"multi_optimized, {r['screened']} assignments screened):",
+            f"multi_optimized, {r['screened']:.0f} assignments screened):",
             "",
             "| processes | wall s | CPU s | plan |",
             "|---|---|---|---|",
@@ -564,7 +566,7 @@ def main(argv: list[str] | None = None) -> int:
         name = "scale-" + "-".join(p for p in ("curve", "speedup", "celery", "team24", "api") if p in parts)
         if "api" in parts and args.api_jobs != "team24,team4":
             name += "-" + args.api_jobs.replace(",", "-")
-        write_section(name, text, command=f"flock /work/notes/bench.lock nice -n 0 {' '.join(sys.argv)}")
+        write_section(name, text, command=f"python {' '.join(sys.argv)}")
     print(text)
     return 0
 

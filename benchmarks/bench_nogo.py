@@ -190,14 +190,14 @@ def main() -> int:
         f"{wall_z:.1f} s vs {wall_n:.1f} s, {wall_z / wall_n:.2f} x",
     )
     target("the plan with zones is accepted (success)", res_z.success, res_z.message[:200])
-    text = SECTION.body("## Targets (issue 12, planner side)")
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text + "\n")
-    if not args.no_doc:
-        from report import write_section
-
-        write_section("nogo", "## No-go zones, return to base (planner)\n\n" + text, command="make bench-nogo")
+    SECTION.publish(
+        "nogo",
+        "## No-go zones, return to base (planner)",
+        heading="## Targets (issue 12, planner side)",
+        command="make bench-nogo",
+        out=args.out,
+        to_doc=not args.no_doc,
+    )
     return 0
 
 

@@ -131,14 +131,14 @@ def main() -> int:
     if not only or "synthetic" in only:
         bench_synthetic(args.maps)
     emit(f"Total wall time: {time.perf_counter() - t0:.0f} s")
-    body = SECTION.body("### Targets (issue 21, patterns)")
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(body + "\n")
-    if not args.no_doc and not only:
-        from report import write_section
-
-        write_section("patterns", "## IAMSAR patterns as the baseline\n\n" + body, command="make bench-patterns")
+    SECTION.publish(
+        "patterns",
+        "## IAMSAR patterns as the baseline",
+        heading="### Targets (issue 21, patterns)",
+        command="make bench-patterns",
+        out=args.out,
+        to_doc=not args.no_doc and not only,
+    )
     return 0
 
 

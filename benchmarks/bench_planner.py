@@ -703,14 +703,14 @@ def main() -> int:
         plot_pos(ROOT / "docs" / "planner_pos.png")
         emit()
         emit("![POS(t) per method](planner_pos.png)")
-    text = SECTION.body("## Targets (issue 11 and earlier)")
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text + "\n")
-    if not args.quick and not only:
-        from report import write_section
-
-        write_section("planner", "## Planner\n\n" + text, command="make bench-planner")
+    SECTION.publish(
+        "planner",
+        "## Planner",
+        heading="## Targets (issue 11 and earlier)",
+        command="make bench-planner",
+        out=args.out,
+        to_doc=not args.quick and not only,
+    )
     return 0
 
 

@@ -270,14 +270,14 @@ def main() -> int:
     bench_second_sortie(args.quick)
     bench_mid_mission(args.quick)
     emit(f"Total benchmark wall time: {time.perf_counter() - t0:.0f} s")
-    text = SECTION.body("### Targets (issue 24)")
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text + "\n")
-    if not args.quick:
-        from report import write_section
-
-        write_section("replan", "## Search loop: re-planning\n\n" + text, command="make bench-replan")
+    SECTION.publish(
+        "replan",
+        "## Search loop: re-planning",
+        heading="### Targets (issue 24)",
+        command="make bench-replan",
+        out=args.out,
+        to_doc=not args.quick,
+    )
     return 0
 
 

@@ -67,6 +67,28 @@ class Section:
             self.emit("| " + " | ".join(str(c) for c in r) + " |")
         self.emit()
 
+    def publish(
+        self,
+        name: str,
+        title: str,
+        *,
+        heading: str,
+        command: str,
+        out: Path | None,
+        to_doc: bool,
+        doc: Path | None = None,
+    ) -> str:
+        """Write the section: :meth:`body` under ``heading`` to ``out`` (when given) and, when ``to_doc``, as
+        section ``name`` of ``doc`` (default docs/benchmarks.md) under ``title`` (:func:`write_section`);
+        returns the body."""
+        text = self.body(heading)
+        if out is not None:
+            out.parent.mkdir(parents=True, exist_ok=True)
+            out.write_text(text + "\n")
+        if to_doc:
+            write_section(name, f"{title}\n\n{text}", command=command, doc=doc)
+        return text
+
     def body(self, heading: str | None = None) -> str:
         """The section's Markdown: ``heading`` and the verdicts first (when there are any), then the lines."""
         summary = f"{heading}\n\n" + "\n".join(self.targets) + "\n\n" if heading and self.targets else ""

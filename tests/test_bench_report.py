@@ -47,3 +47,18 @@ def test_write_section_replaces_only_its_own_section(tmp_path: Path) -> None:
     text = doc.read_text()
     assert "second" in text and "first" not in text and "other" in text
     assert text.index("BEGIN alpha") < text.index("BEGIN beta")
+
+
+def test_publish_writes_the_out_file_and_the_doc_section_only_when_asked(tmp_path: Path) -> None:
+    out, doc = tmp_path / "out" / "section.md", tmp_path / "benchmarks.md"
+    section = Section()
+    section.emit("row")
+    section.target("fast", True, "1 s")
+    text = section.publish(
+        "demo", "## Demo", heading="### Targets", command="make demo", out=out, to_doc=False, doc=doc
+    )
+    assert out.read_text() == text + "\n" and text.startswith("### Targets\n\n- fast: **met** (1 s)")
+    assert not doc.exists()
+    section.publish("demo", "## Demo", heading="### Targets", command="make demo", out=None, to_doc=True, doc=doc)
+    written = doc.read_text()
+    assert "<!-- BEGIN demo -->" in written and "`make demo`" in written and "## Demo\n\n### Targets" in written

@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from planner.errors import InvalidProblemError
 from planner.geometry import cell_centres
 from planner.lawnmower import best_by_model, lane_paths, sweep_paths
-from planner.problem import Problem
+from planner.problem import AgentTypeModel, Problem
 from planner.repair import Router, repair_plan
 from planner.starts import RobotStart
 from planner.trajectory import Block
@@ -36,6 +36,40 @@ from planner.trajectory import Block
 Array = NDArray[np.float64]
 PathFn = Callable[[Problem, Sequence[int], Array], list[Array]]
 """``paths(problem, robots, starts)``: one ``(T, 2)`` path per robot (team indices) from starts ``(n, 2)``."""
+
+
+def _mass_grid(problem: Problem) -> tuple[float, float, int, int, float, float, Array, Array, Array]:
+    """The map's grid for the greedy paths: domain width and height, cells along x and y, cell width and
+    height, cell centres along x and y (domain units), and the map's mass normalised to sum to 1 (``(ny, nx)``).
+    """
+    w, h = problem.basis.width, problem.basis.height
+    g = np.asarray(problem.grid, dtype=np.float64)
+    ny, nx = g.shape
+    xs, ys = cell_centres(w, h, g.shape)
+    return w, h, nx, ny, w / nx, h / ny, xs, ys, g / g.sum()
+
+
+def _widest_first(problem: Problem, robots: Sequence[int]) -> list[int]:
+    """Indices into ``robots`` by falling sweep rate (step x sensor radius), ties in team order."""
+    rate = [problem.types[problem.robot_type[r]].step * problem.types[problem.robot_type[r]].radius for r in robots]
+    return sorted(range(len(robots)), key=lambda i: (-rate[i], i))
+
+
+def _segment_d2(X: Array, Y: Array, a: Array, b: Array) -> Array:
+    """Squared distance from the points ``(X, Y)`` to the segment from ``a`` to ``b`` (domain units^2)."""
+    ab = b - a
+    tt = np.clip(((X - a[0]) * ab[0] + (Y - a[1]) * ab[1]) / max(float(ab @ ab), 1e-300), 0.0, 1.0)
+    out: Array = (X - a[0] - tt * ab[0]) ** 2 + (Y - a[1] - tt * ab[1]) ** 2
+    return out
+
+
+def _pass_miss(t: AgentTypeModel, d2: Array) -> Array:
+    """Probability that one straight full-speed pass misses a target at squared offset ``d2`` from it:
+    ``(1 - p)^(chord / step)`` inside the sensor's radius, as :func:`planner.evaluate_plan` counts; 1 outside.
+    """
+    chord = 2.0 * np.sqrt(np.maximum(t.radius * t.radius - d2, 0.0))
+    out: Array = np.exp((chord / t.step) * math.log1p(-min(t.detection_prob, 1.0 - 1e-12)))
+    return out
 
 
 def tour_paths(problem: Problem, robots: Sequence[int], starts: Array, *, n_peaks: int = 80) -> list[Array]:
@@ -49,19 +83,8 @@ def tour_paths(problem: Problem, robots: Sequence[int], starts: Array, *, n_peak
     from scipy.ndimage import gaussian_filter, maximum_filter
 
     starts = np.asarray(starts, dtype=np.float64).reshape(-1, 2)
-    w, h = problem.basis.width, problem.basis.height
-    g = np.asarray(problem.grid, dtype=np.float64)
-    ny, nx = g.shape
-    cw, ch = w / nx, h / ny
-    xs, ys = cell_centres(w, h, g.shape)
-    remaining = g / g.sum()
-    order = sorted(
-        range(len(robots)),
-        key=lambda i: (
-            -problem.types[problem.robot_type[robots[i]]].step * problem.types[problem.robot_type[robots[i]]].radius,
-            i,
-        ),
-    )
+    w, h, nx, ny, cw, ch, xs, ys, remaining = _mass_grid(problem)
+    order = _widest_first(problem, robots)
     route: dict[int, list[Array]] = {i: [starts[i]] for i in range(len(robots))}
     budget = {
         i: (problem.horizon_steps - 1) * problem.types[problem.robot_type[robots[i]]].step for i in range(len(robots))
@@ -98,15 +121,9 @@ def tour_paths(problem: Problem, robots: Sequence[int], starts: Array, *, n_peak
                 route[i].append(pts[k])
                 budget[i] -= float(dist[k])
                 # what the leg's sensor sees: the segment's neighbourhood, discounted by the detection prob
-                a, b = here, pts[k]
-                ab = b - a
-                tt = np.clip(((X - a[0]) * ab[0] + (Y - a[1]) * ab[1]) / max(float(ab @ ab), 1e-300), 0.0, 1.0)
-                d2 = (X - a[0] - tt * ab[0]) ** 2 + (Y - a[1] - tt * ab[1]) ** 2
+                d2 = _segment_d2(X, Y, here, pts[k])
                 if problem.objective == "detection":
-                    # a pass detects a target at offset d with 1 - (1 - p)^(chord / step), as the evaluator counts
-                    chord = 2.0 * np.sqrt(np.maximum(t.radius * t.radius - d2, 0.0))
-                    miss = np.exp((chord / t.step) * math.log1p(-min(t.detection_prob, 1.0 - 1e-12)))
-                    remaining = np.where(d2 <= t.radius * t.radius, remaining * miss, remaining)
+                    remaining = np.where(d2 <= t.radius * t.radius, remaining * _pass_miss(t, d2), remaining)
                 else:
                     remaining = np.where(d2 <= t.radius * t.radius, remaining * (1.0 - t.detection_prob), remaining)
                 active = True
@@ -149,15 +166,10 @@ def coverage_paths(
     from scipy.ndimage import maximum_filter, uniform_filter
 
     starts = np.asarray(starts, dtype=np.float64).reshape(-1, 2)
-    w, h = problem.basis.width, problem.basis.height
-    g = np.asarray(problem.grid, dtype=np.float64)
-    ny, nx = g.shape
-    cw, ch = w / nx, h / ny
-    xs, ys = cell_centres(w, h, g.shape)
-    remaining = g / g.sum()
+    w, h, nx, ny, cw, ch, xs, ys, remaining = _mass_grid(problem)
     n = problem.horizon_steps
     types = {r: problem.types[problem.robot_type[r]] for r in robots}
-    order = sorted(range(len(robots)), key=lambda i: (-types[robots[i]].step * types[robots[i]].radius, i))
+    order = _widest_first(problem, robots)
     route: dict[int, list[Array]] = {i: [starts[i]] for i in range(len(robots))}
     budget = {i: (n - 1) * types[robots[i]].step for i in range(len(robots))}
     # per type, the FFT of its disc (the cells within its radius), for the unseen mass each cell's disc holds
@@ -239,12 +251,7 @@ def coverage_paths(
             i0, i1 = max(0, int(x0 / cw)), min(nx, int(x1 / cw) + 1)
             j0, j1 = max(0, int(y0 / ch)), min(ny, int(y1 / ch) + 1)
             X, Y = np.meshgrid(xs[i0:i1], ys[j0:j1])
-            ab = b - a
-            tt = np.clip(((X - a[0]) * ab[0] + (Y - a[1]) * ab[1]) / max(float(ab @ ab), 1e-300), 0.0, 1.0)
-            d2 = (X - a[0] - tt * ab[0]) ** 2 + (Y - a[1] - tt * ab[1]) ** 2
-            chord = 2.0 * np.sqrt(np.maximum(t.radius * t.radius - d2, 0.0))
-            miss = np.exp((chord / t.step) * math.log1p(-min(t.detection_prob, 1.0 - 1e-12)))
-            remaining[j0:j1, i0:i1] *= miss
+            remaining[j0:j1, i0:i1] *= _pass_miss(t, _segment_d2(X, Y, a, b))
     return [types[r].motion.drive(np.array(route[i]), starts[i], n) for i, r in enumerate(robots)]
 
 

@@ -98,18 +98,8 @@ def calibrate() -> int:
     print("| T | robots | K | objective | estimate s | wall s | estimate / wall |")
     print("|---|---|---|---|---|---|---|")
     for steps, n, k, objective in CALIBRATION:
-        doc = bench_planner.ref_doc(
-            method="fixed",
-            horizon_steps=steps,
-            n_coefficients=k,
-            objective=objective,
-            starts=[[0.05 + 0.9 * i / max(1, n - 1), 0.05] for i in range(n)],
-        )
-        doc["team"][0]["count"] = n
-        doc["team"][0]["start_candidates"] = []
-        doc["options"] = {"levels": 1, "max_iterations": 60, "tolerance": 0, "initial_paths": ["random"]}
         machine_speed(max_age_s=0.0)
-        r = planner_plan(ProblemSpec.model_validate(doc))
+        r = planner_plan(ProblemSpec.model_validate(bench_planner.scaling_doc(steps, n, k, objective=objective)))
         est = float(r.info["estimate_s"])
         print(f"| {steps} | {n} | {k} | {objective} | {est:.3f} | {r.wall_s:.3f} | {est / r.wall_s:.2f} |", flush=True)
     return 0

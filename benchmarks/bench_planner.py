@@ -305,22 +305,29 @@ def bench_hetero(seeds: int) -> None:
     table(["starts", "planner", "mean E", "wall s"], rows)
 
 
+def scaling_doc(T: int, n: int, K: int, **over: Any) -> dict[str, Any]:
+    """REF-GMM3 with ``n`` robots in a row along the south edge (method fixed), ``T`` steps and ``K``
+    coefficients, planned at one time level for exactly 60 L-BFGS iterations from the random path."""
+    d = ref_doc(
+        method="fixed",
+        horizon_steps=T,
+        n_coefficients=K,
+        starts=[[0.05 + 0.9 * i / max(1, n - 1), 0.05] for i in range(n)],
+        **over,
+    )
+    d["team"][0]["count"] = n
+    d["team"][0]["start_candidates"] = []
+    d["options"] = {"levels": 1, "max_iterations": 60, "tolerance": 0, "initial_paths": ["random"]}
+    return d
+
+
 def bench_scaling(quick: bool = False) -> None:
     emit("## Scaling: wall time of 60 L-BFGS iterations at one time level (method fixed, motion A)")
     emit()
     rows = []
 
     def run(T: int, n: int, K: int) -> float:
-        d = ref_doc(
-            method="fixed",
-            horizon_steps=T,
-            n_coefficients=K,
-            starts=[[0.05 + 0.9 * i / max(1, n - 1), 0.05] for i in range(n)],
-        )
-        d["team"][0]["count"] = n
-        d["team"][0]["start_candidates"] = []
-        d["options"] = {"levels": 1, "max_iterations": 60, "tolerance": 0, "initial_paths": ["random"]}
-        spec = ProblemSpec.model_validate(d)
+        spec = ProblemSpec.model_validate(scaling_doc(T, n, K))
         t0 = time.perf_counter()
         r = plan(spec)
         return (time.perf_counter() - t0) / max(1, r.iterations)

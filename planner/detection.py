@@ -211,6 +211,22 @@ class DetectionModel:
         ok = gap_x * gap_x + gap_y * gap_y < k.window * k.window
         return di[ok].astype(np.int64), dj[ok].astype(np.int64)
 
+    def stencil_size(self, kernel: int) -> int:
+        """Cells in kernel ``kernel``'s stencil (the window's bounding set of cells around a sample)."""
+        return len(self._stencils[kernel][0])
+
+    def kept_share(self, kernel: int) -> float:
+        """Share of kernel ``kernel``'s stencil pairs the model keeps (inside the kernel's window), over a
+        4 x 4 lattice of positions in one cell near the grid's middle (about the window's area over the
+        stencil's: 0.6-0.9 on the benchmark problems; at least 0.05).
+        """
+        u = (np.arange(4) + 0.5) / 4
+        x = (self.nx // 2 + u) * self.hx
+        y = (self.ny // 2 + u) * self.hy
+        xy = np.stack(np.meshgrid(x, y), axis=-1).reshape(-1, 2)
+        sel = self._pairs(xy, kernel, 1.0)[0]
+        return max(0.05, sel.size / (len(xy) * self.stencil_size(kernel)))
+
     # ---- the model ------------------------------------------------------------------------------
     def _pairs(self, xy: Array, kernel: int, scale: float) -> tuple[IntArray, IntArray, Array, Array, Array]:
         """The (sample, cell) pairs within the kernel's window of each sample.

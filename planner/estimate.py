@@ -9,7 +9,8 @@ x ``m`` samples costs, in *model microseconds* (:func:`evaluation_cost`),
 
 ``basis`` the basis's own cost model (:func:`planner.basis.choose_method`: direct sums or the NUFFT, whichever
 the run uses), ``P`` the (sample, cell) pairs the detection model keeps (each type's robots x its strided
-samples x its stencil's cells x the share of them inside the kernel's window, :func:`kept_share`), whose
+samples x its stencil's cells x the share of them inside the kernel's window,
+:meth:`planner.detection.DetectionModel.kept_share`), whose
 price per pair grows as they outgrow the caches. The constants were fitted to timed runs of 60 iterations at one
 level (ergodic and detection, 1-16 robots, 250-4000 steps, K 5-128; ``python benchmarks/bench_estimate.py
 --calibrate`` prints the model against the measurement: 0.8-1.2x when they were fitted), the detection pairs'
@@ -35,8 +36,6 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from planner.basis import choose_method
 from planner.motion import DEFAULT_MOTION
 from planner.problem import Problem, build_problem
@@ -46,7 +45,6 @@ from planner.starts import single_random_starts
 from planner.trajectory import n_steps
 
 if TYPE_CHECKING:
-    from planner.detection import DetectionModel
     from planner.progress import Tracker
 
 C0 = 100.0
@@ -158,23 +156,9 @@ def evaluation_cost(problem: Problem, factor: int, robots: Sequence[int]) -> flo
                 continue
             kernel = model.kernels[ti]
             stride = max(1, kernel.stride // max(1, factor))
-            cells = len(model._stencils[ti][0])
-            pairs += n * math.ceil(m / stride) * cells * kept_share(model, ti)
+            pairs += n * math.ceil(m / stride) * model.stencil_size(ti) * model.kept_share(ti)
         cost += pairs * (C_PAIR + C_PAIR_LARGE * pairs / (pairs + PAIR_SCALE))
     return cost
-
-
-def kept_share(model: DetectionModel, type_index: int) -> float:
-    """Share of a type's stencil pairs the detection model keeps (inside the kernel's window), over a 4 x 4
-    lattice of positions in one cell near the grid's middle (the stencil is the window's bounding set of
-    cells, so the share is about the window's area over the stencil's: 0.6-0.9 on the benchmark problems).
-    """
-    u = (np.arange(4) + 0.5) / 4
-    x = (model.nx // 2 + u) * model.hx
-    y = (model.ny // 2 + u) * model.hy
-    xy = np.stack(np.meshgrid(x, y), axis=-1).reshape(-1, 2)
-    sel = model._pairs(xy, type_index, 1.0)[0]
-    return max(0.05, sel.size / (len(xy) * len(model._stencils[type_index][0])))
 
 
 class _PricedRunner(Runner):

@@ -99,16 +99,16 @@ def test_a_run_past_its_budget_stops_soon_with_the_best_plan_so_far() -> None:
 
 
 def test_detection_is_priced_by_the_pairs_it_keeps_at_a_price_that_grows_with_them() -> None:
-    from planner.estimate import C_PAIR, evaluation_cost, kept_share
+    from planner.estimate import C_PAIR, evaluation_cost
 
     def cost(count: int) -> tuple[float, float]:
         spec = small(objective="detection")
         spec.team[0].count = count
         problem = build_problem(spec)
         model = problem.detection_model()
-        share = kept_share(model, 0)
+        share = model.kept_share(0)
         assert 0.05 <= share <= 1.0
-        pairs = count * -(-201 // model.kernels[0].stride) * len(model._stencils[0][0]) * share
+        pairs = count * -(-201 // model.kernels[0].stride) * model.stencil_size(0) * share
         return evaluation_cost(problem, 1, [count]), pairs
 
     one, one_pairs = cost(1)
